@@ -34,7 +34,8 @@ def test_stages_and_structure():
     assert st[0].nbx == 2 and st[1].nbx == 0 and st[1].nbu == 1 and st[1].ns == 1
     assert prob.group("a") == (0, 3, a)
     funs = prob.functions()["a"]
-    assert set(funs) == {"dyn_fun", "dyn_fun_jac", "y_fun", "y_fun_jac", "h_fun", "h_fun_jac"}
+    assert set(funs) == {"dyn_fun", "dyn_fun_jac", "y_fun", "y_fun_jac", "h_fun", "h_fun_jac",
+                         "bnd_fun"}
     assert funs["dyn_fun_jac"].size_out(1) == (3, 2)  # (d phi / d[u; x])^T
     assert "dyn_fun" not in prob.functions()["e"]
 
@@ -81,8 +82,7 @@ def test_layout_size_checks_at_build_time():
         ConstraintBlock("h", a.x, -1.0, 1.0, size=3)
     with pytest.raises(ProblemError, match="lower > upper"):
         ConstraintBlock("h", a.x, 1.0, -1.0)
-    with pytest.raises(ProblemError, match="both sides"):
-        ConstraintBlock("h", a.x, -np.inf, np.inf)
+    assert ConstraintBlock("h", a.x, -np.inf, np.inf).dim == 2  # inactive rows are allowed
     with pytest.raises(ProblemError, match="l1 > 0 or l2 > 0"):
         ConstraintBlock("h", a.x, -1.0, 1.0, slack=SlackSpec())
     with pytest.raises(ProblemError, match="dynamics has 1 elements"):
@@ -103,11 +103,13 @@ def test_problem_data_setters():
     prob = Problem("p2", [Phase(a, 3, 0.1)], e)
     d = prob.default_data()
     d.set_params("a", [[1.0], [2.0], [3.0]])
-    np.testing.assert_array_equal(d.arrays["p"], [1, 2, 3])
+    np.testing.assert_array_equal(d.flat("p"), [1, 2, 3])
     d.set_params("a", {"k": 5.0}, stages=[1])
-    np.testing.assert_array_equal(d.arrays["p"], [1, 5, 3])
+    np.testing.assert_array_equal(d.arrays["a"]["p"][:, 0], [1, 5, 3])
     d.set_weight("a", "f", 0.5, stages=[-1])
-    assert d.stage("W", 2).reshape(2, 2)[1, 1] == 0.5
+    assert d.weight_matrix(2)[1, 1] == 0.5 and d.weight_matrix(1)[1, 1] == 0.1
+    d.set_x0([0.5, -0.5])
+    np.testing.assert_array_equal(d.flat("lbx"), [0.5, -0.5])  # stage 0 only: x0
     for call, match in [
         (lambda: d.set_params("a", [np.nan]), "NaN"),
         (lambda: d.set_params("a", np.ones((2, 1))), "expected"),
@@ -139,3 +141,38 @@ def test_ipopt_reference_solves_a_transition_problem():
     # dynamics hold, the transition maps 2 -> 1
     assert res.x[4][0] == pytest.approx(2.0 * res.x[3][0], abs=1e-8)
     assert np.all(np.abs(np.concatenate(res.u[:3])) <= 2.0 + 1e-9)
+
+
+def test_constraint_kinds_are_detected_from_the_expressions():
+    m = StageModel("k", x=Layout([("q", 2), ("v", 2)]), u=Layout([("f", 2)]),
+                   p=Layout([("c", 2)]))
+    q, v, f, c = m.X["q"], m.X["v"], m.U["f"], m.P["c"]
+    boxes = {
+        "bu": (f, "box_u", [0, 1]),
+        "bx_offset": (c + q, "box_x", [0, 1]),  # offset c(p): the glue moves it to the bounds
+        "bx_one": (v[1], "box_x", [3]),
+    }
+    for name, (expr, kind, elems) in boxes.items():
+        block = m.add_constraint(name, expr, -1.0, 1.0)
+        assert block.kind == kind and block.elements.tolist() == elems
+    assert m.add_constraint("twice", q[0], -1.0, 1.0).kind == "linear"  # q[0] is a box already
+    assert m.add_constraint("scaled", 2.0 * v[0], -1.0, 1.0).kind == "linear"
+    assert m.add_constraint("mixed", v[0] + f[0], -1.0, 1.0).kind == "linear"
+    assert m.add_constraint("param_lin", c[0] * v[0] + c[1], -1.0, 1.0).kind == "linear"
+    assert m.add_constraint("nl", q[0] * v[0], -1.0, 1.0).kind == "nonlinear"
+    assert m.kind_layout("linear").names == ("twice", "scaled", "mixed", "param_lin")
+    np.testing.assert_array_equal(m.box_elements("x"), [0, 1, 3])
+    with pytest.raises(ProblemError, match="symbols that are not this model"):
+        m.add_constraint("foreign", ca.SX.sym("w"), -1.0, 1.0)
+    # the offsets and the linear rows' C, D as the glue gets them
+    m.set_dynamics(m.x)
+    bnd = m.functions()["bnd_fun"]
+    bx0, bu0, g0, C, D = (np.array(o) for o in bnd([2.0, 3.0]))
+    np.testing.assert_allclose(bx0.ravel(), [2.0, 3.0, 0.0])
+    np.testing.assert_allclose(bu0.ravel(), [0.0, 0.0])
+    np.testing.assert_allclose(g0.ravel(), [0.0, 0.0, 0.0, 3.0])
+    np.testing.assert_allclose(C, [[1, 0, 0, 0], [0, 0, 2, 0], [0, 0, 1, 0], [0, 0, 2, 0]])
+    np.testing.assert_allclose(D, [[0, 0], [0, 0], [1, 0], [0, 0]])
+    # "nonlinear" forms: the same constraints, all as h rows
+    n = StageModel("n", x=Layout([("q", 2)]), forms="nonlinear")
+    assert n.add_constraint("b", n.X["q"], -1.0, 1.0).kind == "nonlinear"

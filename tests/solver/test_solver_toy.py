@@ -237,17 +237,22 @@ def test_bad_inputs_raise_and_the_process_survives(toy, cache_dir):
             Solver(toy, opts, cache_dir=cache_dir)
 
 
-def test_bounds_must_stay_finite_on_one_side(toy, cache_dir):
-    with make(toy, PLAIN, cache_dir) as s:
-        with pytest.raises(SolverError, match="problem 'toy2'"):
-            s.set_bounds("a", "u", "f", lower=-np.inf, upper=np.inf)
-        s.set_bounds("a", "u", "f", lower=-np.inf)  # one-sided is fine
-        data = toy.default_data()
-        data.set_params("a", [1.0])
-        data.set_params("t", [0.8])
-        data.set_bounds("a", "u", "f", lower=-np.inf)
-        ref = toy.solve_ipopt(X0, data)
-        assert max_error(s.solve(), ref) < 1e-6
+@pytest.mark.parametrize("masked", [False, True], ids=["stand_in", "masked"])
+def test_open_and_inactive_bounds(toy, cache_dir, masked):
+    """An infinite side is open, both sides infinite make the rows inactive: the same solution
+    as IPOPT with those bounds, with masked sides or with finite stand-ins."""
+    data = toy.default_data()
+    data.set_params("a", [1.0])
+    data.set_params("t", [0.8])
+    data.set_bounds("a", "u", "f", lower=-np.inf)
+    data.set_constraint_bounds("a", "soft", lower=-np.inf, upper=np.inf, stages=[1, 2])
+    ref = toy.solve_ipopt(X0, data)
+    opts = PLAIN.replace(mask_open_bounds=masked)
+    with make(toy, opts, cache_dir) as s:
+        s.set_bounds("a", "u", "f", lower=-np.inf)
+        s.set_constraint_bounds("a", "soft", lower=-np.inf, upper=np.inf, stages=[1, 2])
+        res = s.solve()
+    assert res.status == 0 and max_error(res, ref) < 1e-6
 
 
 def test_full_weight_blocks(toy, cache_dir):

@@ -8,11 +8,13 @@ out by :class:`~cfmpc.ocp.layout.Layout`) and collects, by name,
 - nonlinear least-squares cost terms ``CostTerm(name, residual, weight)``: the stage cost is
   ``0.5 * sum_t (r_t - ref_t)^T W_t (r_t - ref_t)`` (acados' NONLINEAR_LS convention, Gauss-Newton
   Hessian); the stage residual y is the concatenation of the terms, W the block diagonal,
-- nonlinear constraints ``ConstraintBlock(name, expr, lower, upper, slack)``:
-  ``lower <= h(x, u, p) <= upper`` (equality when lower == upper), optionally softened by
-  L1/L2-penalised slacks (:class:`SlackSpec`) so that the solver keeps going when a constraint
-  cannot be met,
-- box bounds on named blocks of x and u.
+- constraint blocks ``ConstraintBlock(name, expr, lower, upper, slack)``:
+  ``lower <= expr(x, u, p) <= upper`` (equality when lower == upper; an infinite side is
+  open), optionally softened by L1/L2-penalised slacks (:class:`SlackSpec`) so that the solver
+  keeps going when a constraint cannot be met. Each block gets the cheapest solver form its
+  expression allows (:func:`detect_kind`): a box on u or x (acados idxbu / idxbx), linear rows
+  C(p) x + D(p) u (acados C, D, lg, ug) or nonlinear rows (acados h). Bounds always apply to
+  the expression; offsets that depend on p are moved into the solver's bounds by the glue.
 
 Weights, references, constraint bounds, box bounds and slack weights given here are DEFAULTS:
 the solver can change all of them at run time without recompiling; expressions cannot.
@@ -20,6 +22,7 @@ the solver can change all of them at run time without recompiling; expressions c
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -29,7 +32,8 @@ import numpy as np
 from cfmpc.errors import ProblemError
 from cfmpc.ocp.layout import Layout
 
-__all__ = ["CostTerm", "SlackSpec", "ConstraintBlock", "Bound", "StageModel"]
+__all__ = ["CostTerm", "SlackSpec", "ConstraintBlock", "KINDS", "KIND_FIELDS", "StageModel",
+           "detect_kind"]
 
 
 def _as_column(expr: Any, what: str) -> ca.SX | ca.MX:
@@ -138,13 +142,19 @@ class SlackSpec:
         return l1, l2
 
 
+#: Solver forms of a constraint block, cheapest first (see :meth:`StageModel.add_constraint`).
+KINDS = ("box_u", "box_x", "linear", "nonlinear")
+
+
 @dataclass(frozen=True)
 class ConstraintBlock:
-    """A named block of nonlinear constraints ``lower <= expr <= upper``.
+    """A named block of constraints ``lower <= expr(x, u, p) <= upper``.
 
-    lower/upper: scalars or one value per row; +-inf marks a one-sided row (both infinite is
-    an error); lower == upper makes an equality. slack: None (hard) or a :class:`SlackSpec`.
-    size: optional declared number of rows, checked against the expression.
+    lower/upper: scalars or one value per row; +-inf marks an open side; both sides infinite is
+    allowed (the row is inactive until the bounds are set at run time); lower == upper makes an
+    equality. slack: None (hard) or a :class:`SlackSpec`. size: optional declared number of
+    rows, checked against the expression. kind and elements are filled in by
+    :meth:`StageModel.add_constraint` (the solver form, and for boxes the x / u elements).
     """
 
     name: str
@@ -153,6 +163,8 @@ class ConstraintBlock:
     upper: Any = 0.0
     slack: SlackSpec | None = None
     size: int | None = None
+    kind: str = "nonlinear"
+    elements: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.isidentifier():
@@ -169,13 +181,10 @@ class ConstraintBlock:
             raise ProblemError(f"{what}: bounds contain NaN")
         if np.any(lo > up):
             raise ProblemError(f"{what}: lower > upper at rows {np.flatnonzero(lo > up).tolist()}")
-        if np.any(np.isinf(lo) & np.isinf(up)):
-            raise ProblemError(
-                f"{what}: rows {np.flatnonzero(np.isinf(lo) & np.isinf(up)).tolist()}"
-                " are unbounded on both sides"
-            )
         object.__setattr__(self, "lower", lo)
         object.__setattr__(self, "upper", up)
+        if self.kind not in KINDS:
+            raise ProblemError(f"{what}: kind must be one of {KINDS}, got {self.kind!r}")
         if self.slack is not None:
             if not isinstance(self.slack, SlackSpec):
                 raise ProblemError(f"{what}: slack must be a SlackSpec or None")
@@ -187,20 +196,45 @@ class ConstraintBlock:
         return int(self.expr.numel())
 
 
-@dataclass(frozen=True)
-class Bound:
-    """Default box bound ``lower <= var[block] <= upper`` (var is "x" or "u"; +-inf allowed)."""
+def detect_kind(expr: Any, x: Any, u: Any) -> tuple[str, np.ndarray | None]:
+    """The cheapest acados form of ``lower <= expr(x, u, p) <= upper`` and, for boxes, the
+    bounded x or u elements.
 
-    var: Literal["x", "u"]
-    block: str
-    lower: np.ndarray
-    upper: np.ndarray
+    box_x / box_u: every row is one element of x (or of u) with coefficient 1 plus an offset
+    that may depend on p (the glue moves the offset into the bounds); linear: expr = C(p) x +
+    D(p) u + g0(p); nonlinear otherwise.
+    """
+    ux = ca.vertcat(u, x)
+    if expr.numel() == 0:
+        return "linear", None
+    jac = ca.jacobian(expr, ux)
+    if ca.depends_on(jac, ux):
+        return "nonlinear", None
+    nu = int(u.numel())
+    if jac.is_constant():
+        dense = np.array(ca.DM(jac))
+        rows_ok = np.all(np.count_nonzero(dense, axis=1) == 1) and np.all(
+            dense[dense != 0] == 1.0
+        )
+        if rows_ok:
+            cols = np.argmax(dense != 0, axis=1)
+            if np.unique(cols).size == cols.size:
+                if np.all(cols < nu):
+                    return "box_u", cols.astype(int)
+                if np.all(cols >= nu):
+                    return "box_x", (cols - nu).astype(int)
+    return "linear", None
 
 
 @dataclass
 class _Dynamics:
     expr: Any
     target: Layout | None
+
+
+#: Field names of the four constraint kinds (lower, upper), as the solver data names them.
+KIND_FIELDS = {"box_u": ("lbu", "ubu"), "box_x": ("lbx", "ubx"), "linear": ("lg", "ug"),
+               "nonlinear": ("lh", "uh")}
 
 
 class StageModel:
@@ -210,6 +244,10 @@ class StageModel:
     ``model.x``, ``model.u``, ``model.p`` (or takes ``x_sym``/``u_sym``/``p_sym``) and their
     named blocks ``model.X["q"]``, ``model.U[...]``, ``model.P[...]``. All stages of a phase
     share one model, hence one set of compiled functions; stage-dependent data goes through p.
+
+    forms: "cheapest" gives every constraint block the cheapest solver form its expression
+    allows (box on u, box on x, linear, nonlinear; :func:`detect_kind`); "nonlinear" makes
+    every block a nonlinear row (the same constraints, for comparison).
     """
 
     def __init__(
@@ -222,10 +260,14 @@ class StageModel:
         x_sym: Any = None,
         u_sym: Any = None,
         p_sym: Any = None,
+        forms: Literal["cheapest", "nonlinear"] = "cheapest",
     ) -> None:
         if not isinstance(name, str) or not name.isidentifier():
             raise ProblemError(f"stage model name {name!r} is not an identifier")
+        if forms not in ("cheapest", "nonlinear"):
+            raise ProblemError(f"model '{name}': forms must be 'cheapest' or 'nonlinear'")
         self.name = name
+        self.forms = forms
         layouts = {"x": x, "u": u or Layout(name=f"{name}.u"), "p": p or Layout(name=f"{name}.p")}
         syms = {"x": x_sym, "u": u_sym, "p": p_sym}
         for key, lay in layouts.items():
@@ -236,17 +278,14 @@ class StageModel:
             sym = syms[key]
             if sym is None:
                 sym = ca.SX.sym(f"{name}_{key}", lay.size)
-            elif not isinstance(sym, (ca.SX, ca.MX)) or not sym.is_valid_input():
-                raise ProblemError(f"model '{name}': {key}_sym must be a purely symbolic SX/MX")
+            elif not isinstance(sym, ca.SX) or not sym.is_valid_input():
+                raise ProblemError(f"model '{name}': {key}_sym must be a purely symbolic SX")
             elif sym.numel() != lay.size:
                 raise ProblemError(
                     f"model '{name}': {key}_sym has {sym.numel()} elements, "
                     f"layout '{lay.name}' declares {lay.size}"
                 )
             syms[key] = _as_column(sym, f"model '{name}' {key}")
-        kinds = {type(s) for s in syms.values() if s.numel() > 0}
-        if len(kinds) > 1:
-            raise ProblemError(f"model '{name}': x, u, p must all be SX or all MX")
         self.x_layout: Layout = layouts["x"]
         self.u_layout: Layout = layouts["u"]
         self.p_layout: Layout = layouts["p"]
@@ -259,7 +298,6 @@ class StageModel:
         self._dynamics: _Dynamics | None = None
         self._costs: dict[str, CostTerm] = {}
         self._constraints: dict[str, ConstraintBlock] = {}
-        self._bounds: dict[tuple[str, str], Bound] = {}
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -309,35 +347,58 @@ class StageModel:
 
     def add_constraint(
         self,
-        name: str | ConstraintBlock,
-        expr: Any = None,
+        name: str,
+        expr: Any,
         lower: Any = -np.inf,
         upper: Any = 0.0,
         slack: SlackSpec | None = None,
         size: int | None = None,
     ) -> ConstraintBlock:
-        """Add a nonlinear constraint block (or a ready :class:`ConstraintBlock`)."""
-        block = (
-            name
-            if isinstance(name, ConstraintBlock)
-            else ConstraintBlock(name, expr, lower, upper, slack, size)
-        )
-        if block.name in self._constraints:
-            raise ProblemError(f"model '{self.name}': constraint block '{block.name}' added twice")
-        self._constraints[block.name] = block
+        """Add ``lower <= expr(x, u, p) <= upper`` in its cheapest solver form (``forms``).
+
+        A box block may not bound an element that another box block bounds already (it is
+        then made a linear block). Bounds are defaults; the solver data can change them.
+        """
+        if name in self._constraints:
+            raise ProblemError(f"model '{self.name}': constraint block '{name}' added twice")
+        block = ConstraintBlock(name, expr, lower, upper, slack, size)
+        self._check_symbols(block.expr, f"constraint block '{name}'")
+        kind, elements = ("nonlinear", None)
+        if self.forms == "cheapest":
+            kind, elements = detect_kind(block.expr, self.x, self.u)
+            if kind in ("box_x", "box_u"):
+                taken = np.concatenate(
+                    [c.elements for c in self._constraints.values() if c.kind == kind]
+                    + [np.zeros(0, dtype=int)]
+                )
+                if np.intersect1d(taken, elements).size:
+                    kind, elements = "linear", None
+        block = dataclasses.replace(block, kind=kind, elements=elements)
+        self._constraints[name] = block
         return block
 
-    def add_bounds(self, var: Literal["x", "u"], block: str, lower: Any, upper: Any) -> None:
-        """Default box bound on a named block of x or u (scalars broadcast; +-inf = no bound)."""
+    def add_bounds(self, var: Literal["x", "u"], block: str, lower: Any, upper: Any,
+                   slack: SlackSpec | None = None) -> ConstraintBlock:
+        """Box ``lower <= var[block] <= upper``: a constraint block named ``<var>_<block>``."""
         if var not in ("x", "u"):
             raise ProblemError(f"model '{self.name}': bounds apply to 'x' or 'u', got {var!r}")
-        lay = self.x_layout if var == "x" else self.u_layout
-        n = lay.block_size(block)
-        what = f"model '{self.name}' bounds on {var}.{block}"
-        lo, up = _vector(lower, n, what + " lower"), _vector(upper, n, what + " upper")
-        if np.any(np.isnan(lo)) or np.any(np.isnan(up)) or np.any(lo > up):
-            raise ProblemError(f"{what}: NaN or lower > upper")
-        self._bounds[(var, block)] = Bound(var, block, lo, up)
+        blocks = self.X if var == "x" else self.U
+        if block not in blocks:
+            lay = self.x_layout if var == "x" else self.u_layout
+            raise ProblemError(
+                f"model '{self.name}': layout '{lay.name}' has no block '{block}' "
+                f"(blocks: {list(lay)})"
+            )
+        return self.add_constraint(f"{var}_{block}", blocks[block], lower, upper, slack)
+
+    def _check_symbols(self, expr: Any, what: str) -> None:
+        own = ca.vertcat(self.x, self.u, self.p)
+        free = [v for v in ca.symvar(expr) if not ca.depends_on(own, v)]
+        if free:
+            raise ProblemError(
+                f"model '{self.name}': {what} depends on symbols that are not this model's x, "
+                f"u or p ({', '.join(v.name() for v in free[:3])})"
+            )
 
     # ------------------------------------------------------------------ views
     @property
@@ -360,20 +421,53 @@ class StageModel:
         """Constraint blocks in insertion order."""
         return tuple(self._constraints.values())
 
-    @property
-    def bounds(self) -> tuple[Bound, ...]:
-        """Default box bounds."""
-        return tuple(self._bounds.values())
+    def constraint(self, name: str) -> ConstraintBlock:
+        """One constraint block by name."""
+        try:
+            return self._constraints[name]
+        except KeyError:
+            raise ProblemError(
+                f"model '{self.name}' has no constraint block '{name}' "
+                f"(blocks: {list(self._constraints)})"
+            ) from None
+
+    def blocks_of(self, kind: str) -> tuple[ConstraintBlock, ...]:
+        """Constraint blocks of one kind, in insertion order."""
+        return tuple(c for c in self._constraints.values() if c.kind == kind)
 
     @property
     def y_layout(self) -> Layout:
         """Layout of the stacked cost residual y (one block per cost term)."""
         return Layout([(t.name, t.dim) for t in self._costs.values()], name=f"{self.name}.y")
 
+    def kind_layout(self, kind: str) -> Layout:
+        """Layout of the rows of one constraint kind (one block per constraint block)."""
+        return Layout([(c.name, c.dim) for c in self.blocks_of(kind)], name=f"{self.name}.{kind}")
+
     @property
     def h_layout(self) -> Layout:
-        """Layout of the stacked constraint vector h (one block per constraint block)."""
-        return Layout([(c.name, c.dim) for c in self._constraints.values()], name=f"{self.name}.h")
+        """Layout of the nonlinear rows h."""
+        return self.kind_layout("nonlinear")
+
+    @property
+    def g_layout(self) -> Layout:
+        """Layout of the linear rows g."""
+        return self.kind_layout("linear")
+
+    def box_elements(self, var: Literal["x", "u"]) -> np.ndarray:
+        """The bounded elements of x (or u), in the order of the box blocks."""
+        blocks = self.blocks_of("box_x" if var == "x" else "box_u")
+        return np.concatenate([c.elements for c in blocks] + [np.zeros(0, dtype=int)]).astype(
+            int
+        )
+
+    @property
+    def slack_layout(self) -> Layout:
+        """Layout of the slacks, in acados' order: softened u boxes, x boxes, linear rows,
+        nonlinear rows (one block per softened constraint block)."""
+        items = [(c.name, c.dim) for kind in KINDS for c in self.blocks_of(kind)
+                 if c.slack is not None]
+        return Layout(items, name=f"{self.name}.s")
 
     def y_expr(self) -> Any:
         """Stacked residual expression."""
@@ -383,16 +477,13 @@ class StageModel:
             else self._empty()
         )
 
-    def h_expr(self) -> Any:
-        """Stacked constraint expression."""
-        return (
-            ca.vertcat(*[c.expr for c in self._constraints.values()])
-            if self._constraints
-            else self._empty()
-        )
+    def kind_expr(self, kind: str) -> Any:
+        """Stacked expression of the rows of one constraint kind."""
+        blocks = self.blocks_of(kind)
+        return ca.vertcat(*[c.expr for c in blocks]) if blocks else self._empty()
 
     def _empty(self) -> Any:
-        return ca.SX(0, 1) if isinstance(self.x, ca.SX) else ca.MX(0, 1)
+        return ca.SX(0, 1)
 
     def default_weight(self) -> np.ndarray:
         """Block-diagonal default W (ny x ny)."""
@@ -411,39 +502,30 @@ class StageModel:
             else np.zeros(0)
         )
 
-    def default_h_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Stacked default (lh, uh)."""
-        if not self._constraints:
+    def default_bounds(self, kind: str) -> tuple[np.ndarray, np.ndarray]:
+        """Stacked default (lower, upper) of the blocks of one kind (on their expressions)."""
+        blocks = self.blocks_of(kind)
+        if not blocks:
             return np.zeros(0), np.zeros(0)
-        return (
-            np.concatenate([c.lower for c in self._constraints.values()]),
-            np.concatenate([c.upper for c in self._constraints.values()]),
-        )
+        return (np.concatenate([c.lower for c in blocks]),
+                np.concatenate([c.upper for c in blocks]))
 
-    def slack_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(row indices into h, l1 weights, l2 weights) of the slacked constraint rows."""
-        idx, l1s, l2s = [], [], []
-        lay = self.h_layout
-        for c in self._constraints.values():
-            if c.slack is None:
-                continue
-            l1, l2 = c.slack.weights(c.dim, f"model '{self.name}' constraint '{c.name}'")
-            idx.append(lay.indices(c.name))
-            l1s.append(l1)
-            l2s.append(l2)
-        if not idx:
-            return np.zeros(0, dtype=int), np.zeros(0), np.zeros(0)
-        return np.concatenate(idx), np.concatenate(l1s), np.concatenate(l2s)
+    def default_slack_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """(l1, l2) of the slacks in :attr:`slack_layout` order."""
+        l1s, l2s = [np.zeros(0)], [np.zeros(0)]
+        for kind in KINDS:
+            for c in self.blocks_of(kind):
+                if c.slack is not None:
+                    l1, l2 = c.slack.weights(c.dim, f"model '{self.name}' constraint '{c.name}'")
+                    l1s.append(l1)
+                    l2s.append(l2)
+        return np.concatenate(l1s), np.concatenate(l2s)
 
-    def default_box(self, var: Literal["x", "u"]) -> tuple[np.ndarray, np.ndarray]:
-        """Full-length default (lower, upper) of x or u; +-inf where unbounded."""
-        lay = self.x_layout if var == "x" else self.u_layout
-        lo, up = np.full(lay.size, -np.inf), np.full(lay.size, np.inf)
-        for b in self._bounds.values():
-            if b.var == var:
-                sl = lay.slice(b.block)
-                lo[sl], up[sl] = b.lower, b.upper
-        return lo, up
+    def soft_rows(self, kind: str) -> np.ndarray:
+        """Row indices (within the kind's rows) of the softened rows of one kind."""
+        lay = self.kind_layout(kind)
+        parts = [lay.indices(c.name) for c in self.blocks_of(kind) if c.slack is not None]
+        return np.concatenate(parts + [np.zeros(0, dtype=int)]).astype(int)
 
     # ------------------------------------------------------------------ functions
     def functions(self, prefix: str = "") -> dict[str, ca.Function]:
@@ -451,8 +533,11 @@ class StageModel:
 
         dyn_fun (x,u,p)->phi; dyn_fun_jac (x,u,p)->(phi, (dphi/d[u;x])^T);
         y_fun (x,u,z,p)->y; y_fun_jac (x,u,z,p)->(y, (dy/d[u;x])^T, dy/dz);
-        h_fun (x,u,z,p)->h; h_fun_jac (x,u,z,p)->(h, (dh/d[u;x])^T, (dh/dz)^T).
-        dyn_* are omitted without dynamics (terminal), h_* without constraints; y_* always exist.
+        h_fun (x,u,z,p)->h; h_fun_jac (x,u,z,p)->(h, (dh/d[u;x])^T, (dh/dz)^T) (nonlinear rows);
+        bnd_fun (p)->(bx0, bu0, g0, C, D): the offsets of the x / u box expressions and of the
+        linear rows at x = 0, u = 0, and the linear rows' dense C (ng x nx), D (ng x nu).
+        dyn_* are omitted without dynamics (terminal), h_* without nonlinear rows; y_* and
+        bnd_fun always exist.
         """
         x, u, p = self.x, self.u, self.p
         z = self._empty()
@@ -486,8 +571,8 @@ class StageModel:
             [y, ca.jacobian(y, ux).T, ca.jacobian(y, z)],
             ["y", "jac_ux_t", "jac_z"],
         )
-        if self._constraints:
-            h = self.h_expr()
+        if self.blocks_of("nonlinear"):
+            h = self.kind_expr("nonlinear")
             make("h_fun", [x, u, z, p], ["x", "u", "z", "p"], [h], ["h"])
             make(
                 "h_fun_jac",
@@ -496,6 +581,16 @@ class StageModel:
                 [h, ca.jacobian(h, ux).T, ca.jacobian(h, z).T],
                 ["h", "jac_ux_t", "jac_z_t"],
             )
+        def at_zero(e: Any) -> Any:
+            if not e.numel():
+                return e
+            return ca.substitute([e], [x, u], [ca.SX.zeros(x.shape), ca.SX.zeros(u.shape)])[0]
+
+        g = self.kind_expr("linear")
+        outs = [ca.densify(e) for e in (at_zero(self.kind_expr("box_x")),
+                                          at_zero(self.kind_expr("box_u")), at_zero(g),
+                                          ca.jacobian(g, x), ca.jacobian(g, u))]
+        make("bnd_fun", [p], ["p"], outs, ["bx0", "bu0", "g0", "C", "D"])
         return out
 
     # defined last: inside the class body the name would shadow numpy in default arguments
@@ -505,7 +600,8 @@ class StageModel:
         return self.p_layout.size
 
     def __repr__(self) -> str:
+        sizes = ", ".join(f"n{k}={self.kind_layout(k).size}" for k in KINDS)
         return (
             f"StageModel({self.name}: nx={self.nx}, nu={self.nu}, np={self.np}, "
-            f"ny={self.y_layout.size}, nh={self.h_layout.size})"
+            f"ny={self.y_layout.size}, {sizes})"
         )

@@ -33,8 +33,7 @@ from cfmpc.solver import _native
 
 __all__ = ["FUN_KINDS", "CompiledProblem", "default_cache_dir", "generate_c", "build"]
 
-#: Function kinds per model, in the glue's order (F_DYN .. F_H_JAC).
-FUN_KINDS = ("dyn_fun", "dyn_fun_jac", "y_fun", "y_fun_jac", "h_fun", "h_fun_jac")
+FUN_KINDS = _native.FUN_KINDS
 
 DEFAULT_CFLAGS = ("-O2",)
 

@@ -65,10 +65,16 @@ class SolverOptions:
     print_level: acados print level (0 = silent).
     suppress_stdout: redirect C stdout to /dev/null during solves (acados prints
         "maximum iterations reached" on every budget-limited SQP solve).
-    one_sided_margin: acados v0.2.2 cannot mask infinite bounds; the open side of a one-sided
-        bound is replaced by (finite side -/+ one_sided_margin). Large values make HPIPM slow
-        (toy: 1e9 -> QP failures / 50 iterations, 1e5 -> 4.3, 1e1..1e3 -> 3.3 per QP), so keep
-        it moderate, in the units of the constrained quantity.
+    qp_mu0: HPIPM's initial barrier parameter (acados' default 1).
+    mask_open_bounds: mask the infinite side of a bound out of the QP (HPIPM d_mask) instead
+        of constraining it by its finite stand-in (the glue then drives the SQP, to leave the
+        masked entries out of the NLP inequality residual).
+    one_sided_margin: acados v0.2.2 cannot take infinite bounds; the glue gives acados a
+        finite stand-in for an infinite side, the other side -/+ one_sided_margin
+        (+-one_sided_margin when both sides are open): a real, loose bound unless
+        mask_open_bounds (then only acados' NLP residuals see it). Without masks, large
+        values make HPIPM slow (toy: 1e9 -> QP failures / 50 iterations, 1e5 -> 4.3, 1e1..1e3
+        -> 3.3 per QP), so keep it moderate, in the units of the constrained quantity.
     """
 
     nlp_solver: Literal["SQP", "SQP_RTI"] = "SQP"
@@ -102,6 +108,8 @@ class SolverOptions:
     qp_tol_ineq: float = 1e-8
     qp_tol_comp: float = 1e-8
     qp_iter_max: int = 50
+    qp_mu0: float = 1.0
+    mask_open_bounds: bool = False
     print_level: int = 0
     suppress_stdout: bool = True
     one_sided_margin: float = 1e3
@@ -148,6 +156,7 @@ class SolverOptions:
             "qp_tol_eq",
             "qp_tol_ineq",
             "qp_tol_comp",
+            "qp_mu0",
             "one_sided_margin",
         )
         for name in positive:
@@ -175,7 +184,8 @@ class SolverOptions:
         if self.print_level < 0:
             raise ValueError(f"SolverOptions.print_level: must be >= 0, got {self.print_level}")
         if self.globalization != "fixed_step" and self.driven:
-            which = "adaptive_lm" if self.adaptive_lm else "qp_tol_strategy"
+            which = ("adaptive_lm" if self.adaptive_lm else "mask_open_bounds"
+                     if self.mask_open_bounds else "qp_tol_strategy")
             raise ValueError(
                 f"SolverOptions.{which}: the adaptive strategies run with "
                 "globalization='fixed_step' only"
@@ -184,8 +194,10 @@ class SolverOptions:
     # ------------------------------------------------------------------ helpers
     @property
     def driven(self) -> bool:
-        """True when the glue drives the SQP iteration by iteration (an adaptive strategy is on)."""
-        return self.adaptive_lm or self.qp_tol_strategy == "ADAPTIVE_CURRENT_RES_JOINT"
+        """True when the glue drives the SQP iteration by iteration (an adaptive strategy or the
+        bound masks are on)."""
+        return (self.adaptive_lm or self.qp_tol_strategy == "ADAPTIVE_CURRENT_RES_JOINT"
+                or self.mask_open_bounds)
 
     def replace(self, **changes: Any) -> SolverOptions:
         """A validated copy with some fields changed (unknown names raise ValueError)."""

@@ -8,9 +8,10 @@ A control tick is a handful of crossings into C that move whole arrays::
         res = solver.solve()                            # x, u per stage, status, timings
         solver.shift()                                  # warm start for the next tick
 
-Every run-time value lives in a :class:`~cfmpc.ocp.ProblemData` (concatenated per field);
-setters check sizes against the layouts (SolverError naming problem, phase, field, block), and
-``solve()`` sends only the changed fields, one C call per field for all stages.
+Every run-time value lives in a :class:`~cfmpc.ocp.ProblemData` (one array per phase and
+field); setters check sizes against the layouts (SolverError naming problem, phase, field,
+block), and ``solve()`` sends only the changed fields, one C call per field for all stages.
+Bounds are on the constraint expressions and may be infinite (masked out of the QP).
 
 Shift (``shift()``): within each phase x_k <- x_{k+1} and u_k <- u_{k+1}; the last stage of a
 phase takes the first stage of the next phase when both models have equal x (resp. u) layouts,
@@ -34,11 +35,12 @@ from typing import Any, Literal
 import numpy as np
 
 from cfmpc.errors import SolverError
-from cfmpc.ocp.problem import Problem, ProblemData
+from cfmpc.ocp.data import ProblemData
+from cfmpc.ocp.problem import Problem
 from cfmpc.solver import _native, codegen
 from cfmpc.solver.options import SolverOptions
 
-__all__ = ["Solver", "SolveResult", "Timing", "STATUS_NAMES"]
+__all__ = ["Solver", "SolveResult", "Timing", "STATUS_NAMES", "ITER_COLUMNS"]
 
 STATUS_NAMES = {
     0: "SUCCESS",
@@ -47,18 +49,13 @@ STATUS_NAMES = {
     3: "MINSTEP",
     4: "QP_FAILURE",
     5: "READY",
+    -3: "BOUNDS_INCONSISTENT",
+    -4: "BND_FUN_FAILED",
 }
 _HPIPM = {"BALANCE": 0, "SPEED": 1, "ROBUST": 2, "SPEED_ABS": 3}
-_ITER_FIELDS = (
-    "res_stat",
-    "res_eq",
-    "res_ineq",
-    "res_comp",
-    "qp_status",
-    "qp_iter",
-    "lm",
-    "qp_tol",
-)
+#: Columns of SolveResult.iterations (the glue's per-iteration statistics).
+ITER_COLUMNS = ("res_stat", "res_eq", "res_ineq", "res_comp", "qp_status", "qp_iter", "lm",
+                "qp_tol", "qp_warm_start", "reg_lifted")
 
 
 @dataclass(frozen=True)
@@ -66,7 +63,7 @@ class Timing:
     """Wall times of one solve in seconds.
 
     acados: acados' time_tot summed over its calls; lin / qp / reg: its linearisation, QP
-    (incl. condensing) and regularisation parts; glue: C glue time beyond acados' time_tot
+    (incl. condensing) and regularisation parts; qp_solver: the HPIPM call alone; glue: C glue time beyond acados' time_tot
     (stdout redirect, cost evaluation, driving); python: Python time beyond the glue call
     (flushing changed data, reading the solution); total: the whole ``solve()`` call.
     """
@@ -75,6 +72,7 @@ class Timing:
     acados: float
     lin: float
     qp: float
+    qp_solver: float
     reg: float
     glue: float
     python: float
@@ -87,9 +85,10 @@ class SolveResult:
     status: acados status (0 SUCCESS, 1 NAN_DETECTED, 2 MAXITER, 4 QP_FAILURE); status_name;
     sqp_iter: SQP iterations (QPs solved); qp_iter: HPIPM iterations summed; cost: objective at
     the returned iterate; residuals: inf-norms {"stat", "eq", "ineq", "comp"} at the last
-    linearisation point; iterations: (rows, 8) array of per-iteration res_stat, res_eq,
-    res_ineq, res_comp, qp_status, qp_iter, lm, qp_tol; x, u: per-stage arrays (u of size 0
-    where nu = 0; the terminal stage has no u).
+    linearisation point; iterations: (rows, len(ITER_COLUMNS)) per-iteration statistics
+    (:data:`ITER_COLUMNS`: residuals, QP status and HPIPM iterations, LM term, QP tolerance,
+    QP warm start used, eigenvalues lifted by the projection); x, u: per-stage arrays (u of
+    size 0 where nu = 0; the terminal stage has no u).
     """
 
     status: int
@@ -157,11 +156,8 @@ class Solver:
         self._lib = _native.glue()
         self.compiled = codegen.build(problem, cache_dir, cc=cc, cflags=cflags)
         self.data: ProblemData = problem.default_data()
-        diag_idx = []
-        for st in problem.stages:
-            base = int(self.data.offsets["W"][st.index])
-            diag_idx.append(base + np.arange(st.ny) * (st.ny + 1))
-        self._w_diag_idx = np.concatenate(diag_idx).astype(np.intp)
+        self._tab = _native.tables()
+        self._F = self._tab["fields"]
         self._handle: int | None = None
         self._create()
         self._finalizer = weakref.finalize(self, _destroy, self._lib, self._handle)
@@ -172,8 +168,10 @@ class Solver:
         self._u_split = np.cumsum(self._nu)[:-1]
         self._x_buf = np.zeros(int(self._nx.sum()))
         self._u_buf = np.zeros(int(self._nu.sum()))
-        self._stats = np.zeros(len(_native.S))
-        self._iter_buf = np.zeros((options.max_iter, _native.ITER_COLS))
+        self._stats = np.zeros(len(self._tab["stats"]))
+        self._iter_buf = np.zeros((options.max_iter, len(self._tab["iter_cols"])))
+        self._iter_cols = [self._tab["iter_cols"][c] for c in ITER_COLUMNS
+                           if c in self._tab["iter_cols"]]
         self._guess_x: list[np.ndarray] | None = None
         self._guess_u: list[np.ndarray] | None = None
         self._x0_set = False
@@ -182,15 +180,20 @@ class Solver:
 
     # ------------------------------------------------------------------ creation
     def _create(self) -> None:
-        p, o = self.problem, self.options
+        p, o, tab = self.problem, self.options, self._tab
         stages = p.stages
-        dims = np.array(
-            [[st.nx, st.nu, st.np, st.ny, st.nh, st.ns, st.nbx, st.nbu] for st in stages],
-            dtype=np.intc,
-        ).reshape(-1)
+        dim_of = {
+            "nx": lambda st: st.nx, "nu": lambda st: st.nu, "np": lambda st: st.np,
+            "ny": lambda st: st.ny, "nbx": lambda st: st.nbx, "nbu": lambda st: st.nbu,
+            "ng": lambda st: st.ng, "nh": lambda st: st.nh, "nsbx": lambda st: st.idxsbx.size,
+            "nsbu": lambda st: st.idxsbu.size, "nsg": lambda st: st.idxsg.size,
+            "nsh": lambda st: st.idxsh.size,
+        }
+        order = sorted(tab["dims"], key=tab["dims"].get)
+        dims = np.array([[dim_of[d](st) for d in order] for st in stages], dtype=np.intc)
         idx_parts = []
         for st in stages:
-            idx_parts += [st.idxbx, st.idxbu, st.idxsh]
+            idx_parts += [st.idxbx, st.idxbu, st.idxsbu, st.idxsbx, st.idxsg, st.idxsh]
         idx = np.ascontiguousarray(np.concatenate(idx_parts + [np.zeros(1)]).astype(np.intc))
         ts = np.array([st.dt for st in stages], dtype=float)
         model_names = list(self.compiled.fun_names)
@@ -198,7 +201,6 @@ class Solver:
         names = [n.encode() for m in model_names for n in self.compiled.fun_names[m]]
         c_names = (ctypes.c_char_p * len(names))(*names)
         driven = o.nlp_solver == "SQP_RTI" or o.driven
-        iopt = np.zeros(len(_native.IO), dtype=np.intc)
         vals_i = {
             "nlp_solver": int(o.nlp_solver == "SQP_RTI"),
             "driven": int(driven),
@@ -214,10 +216,8 @@ class Solver:
             "qp_iter_max": o.qp_iter_max,
             "print_level": o.print_level,
             "suppress_stdout": int(o.suppress_stdout),
+            "mask_bounds": int(o.mask_open_bounds),
         }
-        for k, v in vals_i.items():
-            iopt[_native.IO[k]] = v
-        dopt = np.zeros(len(_native.DO))
         vals_d = {
             "lm": o.levenberg_marquardt,
             "lm_mu0": o.adaptive_lm_mu0,
@@ -236,9 +236,15 @@ class Solver:
             "qp_tol_eq": o.qp_tol_eq,
             "qp_tol_ineq": o.qp_tol_ineq,
             "qp_tol_comp": o.qp_tol_comp,
+            "qp_mu0": o.qp_mu0,
+            "stand_in": o.one_sided_margin,
         }
+        iopt = np.zeros(len(tab["int_options"]), dtype=np.intc)
+        dopt = np.zeros(len(tab["dbl_options"]))
+        for k, v in vals_i.items():
+            iopt[tab["int_options"][k]] = v
         for k, v in vals_d.items():
-            dopt[_native.DO[k]] = v
+            dopt[tab["dbl_options"][k]] = v
         err = ctypes.create_string_buffer(_native.ERRLEN)
         ip = ctypes.POINTER(ctypes.c_int)
         handle = self._lib.cfmpc_solver_create(
@@ -309,8 +315,8 @@ class Solver:
     def set_constraint_bounds(
         self, group: str, block: str, lower: Any = None, upper: Any = None, stages: Any = None
     ) -> None:
-        """lh / uh of a constraint block."""
-        self.data.set_h_bounds(group, block, lower, upper, stages)
+        """Bounds of a constraint block on its expression (any solver form)."""
+        self.data.set_constraint_bounds(group, block, lower, upper, stages)
 
     def set_bounds(
         self,
@@ -381,7 +387,7 @@ class Solver:
             self._needs_guess = False
 
     def _default_guess_x(self) -> list[np.ndarray]:
-        x0 = self.data.stage("lbx", 0)
+        x0 = self.data.x0
         lay0 = self.problem.stages[0].model.x_layout
         return [
             x0.copy() if st.model.x_layout == lay0 else np.zeros(st.nx)
@@ -405,8 +411,8 @@ class Solver:
     def shift(self) -> None:
         """Shift the current iterate one stage forward for the next MPC tick (module doc)."""
         h = self._h()
-        self._lib.cfmpc_get(h, _native.D["x"], _c_double_ptr(self._x_buf), self._x_buf.size)
-        self._lib.cfmpc_get(h, _native.D["u"], _c_double_ptr(self._u_buf), self._u_buf.size)
+        self._lib.cfmpc_get(h, self._F["x"], _c_double_ptr(self._x_buf), self._x_buf.size)
+        self._lib.cfmpc_get(h, self._F["u"], _c_double_ptr(self._u_buf), self._u_buf.size)
         xs = np.split(self._x_buf.copy(), self._x_split)
         us = np.split(self._u_buf.copy(), self._u_split)
         stages = self.problem.stages
@@ -424,7 +430,7 @@ class Solver:
     # ------------------------------------------------------------------ solve
     def _send(self, field: str, arr: np.ndarray) -> None:
         arr = np.ascontiguousarray(arr, dtype=float)
-        rc = self._lib.cfmpc_set(self._h(), _native.D[field], _c_double_ptr(arr), arr.size)
+        rc = self._lib.cfmpc_set(self._h(), self._F[field], _c_double_ptr(arr), arr.size)
         if rc != 0:
             raise SolverError(f"problem '{self.problem.name}': setting '{field}' failed ({rc})")
 
@@ -433,28 +439,16 @@ class Solver:
         dirty = d.dirty
         if not dirty:
             return
-        m = self.options.one_sided_margin
-        for lo_f, up_f in (("lbx", "ubx"), ("lbu", "ubu"), ("lh", "uh")):
-            if lo_f in dirty or up_f in dirty:
-                lo, up = d.arrays[lo_f], d.arrays[up_f]
-                lo_c = np.where(np.isfinite(lo), lo, up - m)
-                up_c = np.where(np.isfinite(up), up, lo + m)
-                self._send(lo_f, lo_c)
-                self._send(up_f, up_c)
-        if "W" in dirty:
-            W = d.arrays["W"]
-            # diagonal W (the usual case) crosses as ny values per stage; anything written off
-            # the diagonal (also directly into data.arrays) sends the full matrices
-            diag = W[self._w_diag_idx]
-            if np.count_nonzero(W) != np.count_nonzero(diag):
-                self._send("W", W)
-            else:
-                rc = self._lib.cfmpc_set_w_diag(self._h(), _c_double_ptr(diag), diag.size)
-                if rc != 0:
-                    raise SolverError(f"problem '{self.problem.name}': setting W failed ({rc})")
-        for f in ("p", "yref", "zl", "zu", "Zl", "Zu"):
-            if f in dirty:
-                self._send(f, d.arrays[f])
+        if "W" in dirty or ("w" in dirty and d.full_w):
+            self._send("W", d.flat("W"))
+        elif "w" in dirty:
+            w = np.ascontiguousarray(d.flat("w"))
+            rc = self._lib.cfmpc_set_w_diag(self._h(), _c_double_ptr(w), w.size)
+            if rc != 0:
+                raise SolverError(f"problem '{self.problem.name}': setting W failed ({rc})")
+        for f in dirty:
+            if f not in ("W", "w"):
+                self._send(f, d.flat(f))
         dirty.clear()
 
     def solve(self) -> SolveResult:
@@ -471,9 +465,9 @@ class Solver:
         h = self._h()
         st = self._stats
         status = int(self._lib.cfmpc_solve(h, _c_double_ptr(st)))
-        self._lib.cfmpc_get(h, _native.D["x"], _c_double_ptr(self._x_buf), self._x_buf.size)
-        self._lib.cfmpc_get(h, _native.D["u"], _c_double_ptr(self._u_buf), self._u_buf.size)
-        S = _native.S
+        self._lib.cfmpc_get(h, self._F["x"], _c_double_ptr(self._x_buf), self._x_buf.size)
+        self._lib.cfmpc_get(h, self._F["u"], _c_double_ptr(self._u_buf), self._u_buf.size)
+        S = self._tab["stats"]
         rows = int(st[S["rows"]])
         if rows:
             self._lib.cfmpc_iter_stats(h, _c_double_ptr(self._iter_buf), rows)
@@ -486,10 +480,14 @@ class Solver:
             acados=float(st[S["time_tot"]]),
             lin=float(st[S["time_lin"]]),
             qp=float(st[S["time_qp"]]),
+            qp_solver=float(st[S["time_qp_solver"]]),
             reg=float(st[S["time_reg"]]),
             glue=glue - float(st[S["time_tot"]]),
             python=(t3 - t0) - glue,
         )
+        if status == -3:
+            raise SolverError(f"problem '{self.problem.name}': a lower bound exceeds its upper "
+                              "bound once the expressions' offsets are applied")
         return SolveResult(
             status=status,
             status_name=STATUS_NAMES.get(status, str(status)),
@@ -498,7 +496,7 @@ class Solver:
             cost=float(st[S["cost"]]),
             residuals={k: float(st[S["res_" + k]]) for k in ("stat", "eq", "ineq", "comp")},
             timing=timing,
-            iterations=self._iter_buf[:rows].copy(),
+            iterations=self._iter_buf[:rows][:, self._iter_cols].copy(),
             x=x,
             u=u,
         )
@@ -508,9 +506,9 @@ class Solver:
         if field not in ("x", "u", "pi", "sl", "su", "lam", "t"):
             raise SolverError(f"problem '{self.problem.name}': unknown iterate field {field!r}")
         h = self._h()
-        n = int(self._lib.cfmpc_field_len(h, _native.D[field]))
+        n = int(self._lib.cfmpc_field_len(h, self._F[field]))
         out = np.zeros(n)
-        self._lib.cfmpc_get(h, _native.D[field], _c_double_ptr(out), n)
+        self._lib.cfmpc_get(h, self._F[field], _c_double_ptr(out), n)
         return out
 
     def __repr__(self) -> str:

@@ -1,0 +1,589 @@
+/* Creation and destruction of a cfmpc multi-phase acados solver.
+ *
+ * One cfmpc_solver owns everything it creates: the dlopen handle of the problem's generated
+ * shared object, the acados plan/config/dims/in/out/opts/solver, one set of external
+ * functions PER STAGE (each keeps its own parameter copy), scratch buffers. No globals.
+ * Python validates every option and array size before calling in; this file checks the
+ * generated functions against the declared sizes once, checks every allocation and acados
+ * *_create result, and never calls exit().
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <fcntl.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "acados_c/external_function_interface.h"
+#include "cfmpc_glue.h"
+
+void cfmpc_set_err(char *err, int len, const char *fmt, ...)
+{
+    if (!err || len <= 0) return;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(err, (size_t)len, fmt, ap);
+    va_end(ap);
+}
+
+void *cfmpc_nlp_opts(cfmpc_solver *s)
+{
+    void *nlp_opts = NULL;
+    s->config->opts_get(s->config, s->dims, s->opts, "nlp_opts", &nlp_opts);
+    return nlp_opts;
+}
+
+ocp_nlp_memory *cfmpc_nlp_mem(cfmpc_solver *s)
+{
+    ocp_nlp_memory *m = NULL;
+    ocp_nlp_get(s->config, s->solver, "nlp_mem", &m);
+    return m;
+}
+
+static int sp_rows(const int *sp) { return sp ? sp[0] : 0; }
+static int sp_cols(const int *sp) { return sp ? sp[1] : 0; }
+
+/* Loads one generated casadi function (symbol `name`, wrapper `name`_cfmpc) for a stage and
+ * checks its signature: inputs (x, u[, z], p), outputs rows/cols as expected. */
+static external_function_param_casadi *load_fun(cfmpc_solver *s, const char *name, int kind,
+                                                int stage, int nx1, char *err, int errlen)
+{
+    char sym[512];
+    const int nx = DIM(s, nx, stage), nu = DIM(s, nu, stage), np = DIM(s, np, stage);
+    snprintf(sym, sizeof sym, "%s_cfmpc", name);
+    casadi_fun_t fn = (casadi_fun_t)dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_work", name);
+    casadi_work_t work = (casadi_work_t)dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_sparsity_in", name);
+    casadi_sparsity_t spi = (casadi_sparsity_t)dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_sparsity_out", name);
+    casadi_sparsity_t spo = (casadi_sparsity_t)dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_n_in", name);
+    casadi_n_t n_in = (casadi_n_t)dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_n_out", name);
+    casadi_n_t n_out = (casadi_n_t)dlsym(s->dl, sym);
+    if (!fn || !work || !spi || !spo || !n_in || !n_out) {
+        cfmpc_set_err(err, errlen, "stage %d: function '%s' not found in the generated library",
+                      stage, name);
+        return NULL;
+    }
+    const bool dyn = (kind == FUN_DYN || kind == FUN_DYN_JAC);
+    const int want_in = dyn ? 3 : 4;
+    const int want_out = (kind == FUN_DYN || kind == FUN_Y || kind == FUN_H) ? 1
+                         : (kind == FUN_DYN_JAC)                             ? 2
+                                                                             : 3;
+    if (n_in() != want_in || n_out() != want_out) {
+        cfmpc_set_err(err, errlen,
+                      "stage %d: function '%s' has %d inputs/%d outputs, expected %d/%d", stage,
+                      name, n_in(), n_out(), want_in, want_out);
+        return NULL;
+    }
+    const int *sx = spi(0), *su = spi(1), *sp = spi(want_in - 1);
+    if (sp_rows(sx) * sp_cols(sx) != nx || sp_rows(su) * sp_cols(su) != nu ||
+        sp_rows(sp) * sp_cols(sp) != np || (np > 0 && !sp[2])) {
+        cfmpc_set_err(err, errlen,
+                      "stage %d: function '%s' takes x/u/p of sizes %d/%d/%d, the stage has "
+                      "%d/%d/%d",
+                      stage, name, sp_rows(sx) * sp_cols(sx), sp_rows(su) * sp_cols(su),
+                      sp_rows(sp) * sp_cols(sp), nx, nu, np);
+        return NULL;
+    }
+    if (!dyn && sp_rows(spi(2)) * sp_cols(spi(2)) != 0) {
+        cfmpc_set_err(err, errlen, "stage %d: function '%s' has a non-empty z input", stage,
+                      name);
+        return NULL;
+    }
+    int rows0 = dyn ? nx1 : (kind == FUN_Y || kind == FUN_Y_JAC) ? DIM(s, ny, stage)
+                                                                 : DIM(s, nh, stage);
+    if (sp_rows(spo(0)) != rows0 || sp_cols(spo(0)) != 1) {
+        cfmpc_set_err(err, errlen, "stage %d: function '%s' returns %dx%d, expected %dx1",
+                      stage, name, sp_rows(spo(0)), sp_cols(spo(0)), rows0);
+        return NULL;
+    }
+    if (want_out > 1 && (sp_rows(spo(1)) != nu + nx || sp_cols(spo(1)) != rows0)) {
+        cfmpc_set_err(err, errlen, "stage %d: function '%s' jacobian is %dx%d, expected %dx%d",
+                      stage, name, sp_rows(spo(1)), sp_cols(spo(1)), nu + nx, rows0);
+        return NULL;
+    }
+    external_function_param_casadi *f = calloc(1, sizeof *f);
+    if (!f) {
+        cfmpc_set_err(err, errlen, "out of memory");
+        return NULL;
+    }
+    f->casadi_fun = fn;
+    f->casadi_work = work;
+    f->casadi_sparsity_in = spi;
+    f->casadi_sparsity_out = spo;
+    f->casadi_n_in = n_in;
+    f->casadi_n_out = n_out;
+    external_function_param_casadi_create(f, np);
+    return f;
+}
+
+/* Loads the bnd_fun of a stage (called by the glue itself, casadi's own signature) and checks
+ * it: input p, outputs bx0 (nbx at stages > 0), bu0 (nbu), g0 (ng), C (ng x nx), D (ng x nu),
+ * all dense. Grows the shared work buffers. */
+static int load_bnd(cfmpc_solver *s, const char *name, int stage, char *err, int errlen,
+                    int sizes[4])
+{
+    char sym[512];
+    snprintf(sym, sizeof sym, "%s", name);
+    void *fn = dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_work", name);
+    casadi_work_t work = (casadi_work_t)dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_sparsity_in", name);
+    casadi_sparsity_t spi = (casadi_sparsity_t)dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_sparsity_out", name);
+    casadi_sparsity_t spo = (casadi_sparsity_t)dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_n_in", name);
+    casadi_n_t n_in = (casadi_n_t)dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_n_out", name);
+    casadi_n_t n_out = (casadi_n_t)dlsym(s->dl, sym);
+    if (!fn || !work || !spi || !spo || !n_in || !n_out) {
+        cfmpc_set_err(err, errlen, "stage %d: function '%s' not found in the generated library",
+                      stage, name);
+        return -1;
+    }
+    if (n_in() != 1 || n_out() != 5) {
+        cfmpc_set_err(err, errlen, "stage %d: function '%s' has %d inputs/%d outputs, expected 1/5",
+                      stage, name, n_in(), n_out());
+        return -1;
+    }
+    const int nx = DIM(s, nx, stage), nu = DIM(s, nu, stage), ng = DIM(s, ng, stage);
+    const int want[5][2] = {{-1, 1}, {DIM(s, nbu, stage), 1}, {ng, 1}, {ng, nx}, {ng, nu}};
+    const int *sp = spi(0);
+    if (sp_rows(sp) * sp_cols(sp) != DIM(s, np, stage)) {
+        cfmpc_set_err(err, errlen, "stage %d: function '%s' takes p of size %d, the stage has %d",
+                      stage, name, sp_rows(sp) * sp_cols(sp), DIM(s, np, stage));
+        return -1;
+    }
+    cfmpc_cfun *b = &s->bnd[stage];
+    for (int k = 0; k < 5; k++) {
+        const int *so = spo(k);
+        /* casadi's compact form of a dense pattern is {nrow, ncol, 1} (colind[0] is else 0) */
+        int r = sp_rows(so), c = sp_cols(so);
+        int nnz = !so ? 0 : (so[2] == 1) ? r * c : so[2 + c];
+        bool ok = (want[k][0] < 0 || r == want[k][0]) && c == want[k][1] && nnz == r * c;
+        if (k == 0 && stage > 0 && r != DIM(s, nbx, stage)) ok = false;
+        if (!ok) {
+            cfmpc_set_err(err, errlen, "stage %d: function '%s' output %d is %dx%d (%d nonzeros), "
+                          "expected a dense %dx%d", stage, name, k, r, c, nnz,
+                          k == 0 ? DIM(s, nbx, stage) : want[k][0], want[k][1]);
+            return -1;
+        }
+        b->rows[k] = r * c;
+    }
+    b->fn = (int (*)(const double **, double **, int *, double *, int))fn;
+    b->n_out = 5;
+    int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
+    work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+    if (sz_arg > sizes[0]) sizes[0] = sz_arg;
+    if (sz_res > sizes[1]) sizes[1] = sz_res;
+    if (sz_iw > sizes[2]) sizes[2] = sz_iw;
+    if (sz_w > sizes[3]) sizes[3] = sz_w;
+    return 0;
+}
+
+static const char *hpipm_mode_name(int m)
+{
+    switch (m) {
+        case 1: return "SPEED";
+        case 2: return "ROBUST";
+        case 3: return "SPEED_ABS";
+        default: return "BALANCE";
+    }
+}
+
+/* Options in a safe order (trap 3): hpipm mode, then NLP tolerances, then QP settings. */
+static void apply_options(cfmpc_solver *s)
+{
+    ocp_nlp_config *c = s->config;
+    void *o = s->opts;
+    const int *io = s->iopt;
+    const double *d = s->dopt;
+    int cond_n = io[IO_qp_cond_n] > 0 ? io[IO_qp_cond_n] : s->N;
+    ocp_nlp_solver_opts_set(c, o, "qp_cond_N", &cond_n);
+    ocp_nlp_solver_opts_set(c, o, "qp_hpipm_mode", (void *)hpipm_mode_name(io[IO_hpipm_mode]));
+    ocp_nlp_solver_opts_set(c, o, "globalization",
+                            (void *)(io[IO_globalization] ? "merit_backtracking" : "fixed_step"));
+    double lm = (io[IO_adaptive_lm]) ? 0.0 : d[DO_lm];
+    /* driven mode adds the (fixed or adaptive) LM term itself, before the projection */
+    if (io[IO_driven]) lm = 0.0;
+    ocp_nlp_solver_opts_set(c, o, "levenberg_marquardt", &lm);
+    if (!io[IO_driven]) {
+        /* acados SQP: iteration budget and NLP tolerances (these also overwrite qp tol_*) */
+        int max_iter = io[IO_max_iter];
+        ocp_nlp_solver_opts_set(c, o, "max_iter", &max_iter);
+        ocp_nlp_solver_opts_set(c, o, "tol_stat", (void *)&d[DO_tol_stat]);
+        ocp_nlp_solver_opts_set(c, o, "tol_eq", (void *)&d[DO_tol_eq]);
+        ocp_nlp_solver_opts_set(c, o, "tol_ineq", (void *)&d[DO_tol_ineq]);
+        ocp_nlp_solver_opts_set(c, o, "tol_comp", (void *)&d[DO_tol_comp]);
+    }
+    int ws = io[IO_qp_warm_start];
+    ocp_nlp_solver_opts_set(c, o, "qp_warm_start", &ws);
+    /* driven mode controls the first-QP warm start itself (acados' RTI would reset it) */
+    bool wsf = io[IO_driven] ? true : (bool)io[IO_warm_start_first_qp];
+    ocp_nlp_solver_opts_set(c, o, "warm_start_first_qp", &wsf);
+    int qp_iter_max = io[IO_qp_iter_max];
+    ocp_nlp_solver_opts_set(c, o, "qp_iter_max", &qp_iter_max);
+    ocp_nlp_solver_opts_set(c, o, "qp_mu0", (void *)&d[DO_qp_mu0]);
+    ocp_nlp_solver_opts_set(c, o, "qp_tol_stat", (void *)&d[DO_qp_tol_stat]);
+    ocp_nlp_solver_opts_set(c, o, "qp_tol_eq", (void *)&d[DO_qp_tol_eq]);
+    ocp_nlp_solver_opts_set(c, o, "qp_tol_ineq", (void *)&d[DO_qp_tol_ineq]);
+    ocp_nlp_solver_opts_set(c, o, "qp_tol_comp", (void *)&d[DO_qp_tol_comp]);
+    int pl = io[IO_print_level];
+    ocp_nlp_solver_opts_set(c, o, "print_level", &pl);
+    if (io[IO_regularize] == 1) {
+        ocp_nlp_opts *nlp_opts = cfmpc_nlp_opts(s);
+        double eps = d[DO_reg_eps];
+        char field[] = "epsilon";
+        c->regularize->opts_set(c->regularize, s->dims->regularize, nlp_opts->regularize, field,
+                                &eps);
+    }
+}
+
+/* Index-set copies and offsets: per stage idxbx (nbx), idxbu (nbu), then the soft index sets
+ * in acados' slack order idxsbu (nsbu), idxsbx (nsbx), idxsg (nsg), idxsh (nsh). */
+static int copy_index_sets(cfmpc_solver *s, const int *idx)
+{
+    int n1 = s->N + 1;
+    long nbx = 0, nbu = 0, ns = 0;
+    for (int i = 0; i < n1; i++) {
+        nbx += DIM(s, nbx, i);
+        nbu += DIM(s, nbu, i);
+        ns += DIM(s, nsbx, i) + DIM(s, nsbu, i) + DIM(s, nsg, i) + DIM(s, nsh, i);
+    }
+    s->idxbx = malloc(sizeof(int) * (size_t)(nbx + 1));
+    s->idxbu = malloc(sizeof(int) * (size_t)(nbu + 1));
+    s->idxs = malloc(sizeof(int) * (size_t)(ns + 1)); /* all soft index sets in one block */
+    s->off_idxbx = calloc((size_t)n1 + 1, sizeof(int));
+    s->off_idxbu = calloc((size_t)n1 + 1, sizeof(int));
+    s->off_idxs = calloc((size_t)n1 + 1, sizeof(int));
+    if (!s->idxbx || !s->idxbu || !s->idxs || !s->off_idxbx || !s->off_idxbu || !s->off_idxs)
+        return -1;
+    const int *ip = idx;
+    int *sp = s->idxs;
+    for (int i = 0; i < n1; i++) {
+        int a = DIM(s, nbx, i), b = DIM(s, nbu, i);
+        int ss = DIM(s, nsbx, i) + DIM(s, nsbu, i) + DIM(s, nsg, i) + DIM(s, nsh, i);
+        memcpy(s->idxbx + s->off_idxbx[i], ip, sizeof(int) * (size_t)a);
+        ip += a;
+        memcpy(s->idxbu + s->off_idxbu[i], ip, sizeof(int) * (size_t)b);
+        ip += b;
+        memcpy(sp + s->off_idxs[i], ip, sizeof(int) * (size_t)ss);
+        ip += ss;
+        s->off_idxbx[i + 1] = s->off_idxbx[i] + a;
+        s->off_idxbu[i + 1] = s->off_idxbu[i] + b;
+        s->off_idxs[i + 1] = s->off_idxs[i] + ss;
+    }
+    return 0;
+}
+
+/* Raw (unmasked) bound storage: one lower/upper array per pair, concatenated over stages. */
+static int alloc_bounds(cfmpc_solver *s)
+{
+    static const int pair_dim[B_COUNT] = {DIM_nbu, DIM_nbx, DIM_ng, DIM_nh};
+    int nmax = 1;
+    for (int b = 0; b < B_COUNT; b++) {
+        long n = 0;
+        for (int i = 0; i <= s->N; i++) {
+            n += s->dim[pair_dim[b]][i];
+            if (s->dim[pair_dim[b]][i] > nmax) nmax = s->dim[pair_dim[b]][i];
+        }
+        s->raw_lo[b] = calloc((size_t)n + 1, sizeof(double));
+        s->raw_up[b] = calloc((size_t)n + 1, sizeof(double));
+        s->off[b] = calloc((size_t)n + 1, sizeof(double));
+        if (!s->raw_lo[b] || !s->raw_up[b] || !s->off[b]) return -1;
+        s->bounds_dirty[b] = false;
+    }
+    s->stand_lo = calloc((size_t)nmax, sizeof(double));
+    s->stand_up = calloc((size_t)nmax, sizeof(double));
+    s->off_p = calloc((size_t)s->N + 2, sizeof(long));
+    if (!s->off_p) return -1;
+    for (int i = 0; i <= s->N; i++) s->off_p[i + 1] = s->off_p[i] + DIM(s, np, i);
+    s->p_copy = calloc((size_t)s->off_p[s->N + 1] + 1, sizeof(double));
+    s->p_dirty = true;
+    return (s->stand_lo && s->stand_up && s->p_copy) ? 0 : -1;
+}
+
+static int create_plan_and_dims(cfmpc_solver *s)
+{
+    int N = s->N, n1 = N + 1;
+    s->plan = ocp_nlp_plan_create(N);
+    if (!s->plan) return -1;
+    s->plan->nlp_solver = s->iopt[IO_driven] ? SQP_RTI : SQP;
+    s->plan->ocp_qp_solver_plan.qp_solver = PARTIAL_CONDENSING_HPIPM;
+    s->plan->regularization = s->iopt[IO_regularize] == 1 ? PROJECT : NO_REGULARIZE;
+    for (int i = 0; i <= N; i++) {
+        s->plan->nlp_cost[i] = NONLINEAR_LS;
+        s->plan->nlp_constraints[i] = BGH;
+    }
+    for (int i = 0; i < N; i++) {
+        s->plan->nlp_dynamics[i] = DISCRETE_MODEL;
+        s->plan->sim_solver_plan[i].sim_solver = INVALID_SIM_SOLVER;
+    }
+    s->config = ocp_nlp_config_create(*s->plan);
+    if (!s->config) return -1;
+    s->dims = ocp_nlp_dims_create(s->config);
+    if (!s->dims) return -1;
+    int *zeros = calloc((size_t)n1, sizeof(int));
+    int *ns = calloc((size_t)n1, sizeof(int));
+    if (!zeros || !ns) {
+        free(zeros);
+        free(ns);
+        return -1;
+    }
+    for (int i = 0; i < n1; i++)
+        ns[i] = DIM(s, nsbx, i) + DIM(s, nsbu, i) + DIM(s, nsg, i) + DIM(s, nsh, i);
+    ocp_nlp_dims_set_opt_vars(s->config, s->dims, "nx", s->dim[DIM_nx]);
+    ocp_nlp_dims_set_opt_vars(s->config, s->dims, "nu", s->dim[DIM_nu]);
+    ocp_nlp_dims_set_opt_vars(s->config, s->dims, "nz", zeros);
+    ocp_nlp_dims_set_opt_vars(s->config, s->dims, "ns", ns);
+    free(zeros);
+    free(ns);
+    static const char *const cnames[] = {"nbx", "nbu", "ng", "nh", "nsbx", "nsbu", "nsg", "nsh"};
+    static const int cdims[] = {DIM_nbx, DIM_nbu, DIM_ng, DIM_nh,
+                                DIM_nsbx, DIM_nsbu, DIM_nsg, DIM_nsh};
+    for (int i = 0; i <= N; i++) {
+        ocp_nlp_dims_set_cost(s->config, s->dims, i, "ny", &DIM(s, ny, i));
+        for (int k = 0; k < 8; k++)
+            ocp_nlp_dims_set_constraints(s->config, s->dims, i, cnames[k], &s->dim[cdims[k]][i]);
+    }
+    ocp_nlp_dims_set_constraints(s->config, s->dims, 0, "nbxe", &DIM(s, nx, 0));
+    return 0;
+}
+
+static int load_functions(cfmpc_solver *s, const int *stage_model, int n_models,
+                          const char **fun_names, char *err, int errlen)
+{
+    int N = s->N;
+    int work_sizes[4] = {1, 5, 1, 1};
+    for (int i = 0; i <= N; i++) {
+        int m = stage_model[i];
+        if (m < 0 || m >= n_models) {
+            cfmpc_set_err(err, errlen, "stage %d: model index %d out of range", i, m);
+            return -1;
+        }
+        for (int k = 0; k < FUN_COUNT; k++) {
+            const char *name = fun_names[m * FUN_COUNT + k];
+            if (k == FUN_BND) {
+                if (!name || !name[0]) {
+                    cfmpc_set_err(err, errlen, "stage %d: missing function bnd_fun", i);
+                    return -1;
+                }
+                if (load_bnd(s, name, i, err, errlen, work_sizes) != 0) return -1;
+                continue;
+            }
+            bool need = (k <= FUN_DYN_JAC) ? (i < N) : (k <= FUN_Y_JAC) ? true
+                                                                         : (DIM(s, nh, i) > 0);
+            if (!need) continue;
+            if (!name || !name[0]) {
+                cfmpc_set_err(err, errlen, "stage %d: missing function %d", i, k);
+                return -1;
+            }
+            int nx1 = (i < N) ? DIM(s, nx, i + 1) : 0;
+            s->fun[i * FUN_COUNT + k] = load_fun(s, name, k, i, nx1, err, errlen);
+            if (!s->fun[i * FUN_COUNT + k]) return -1;
+        }
+    }
+    long out_max = 1;
+    for (int i = 0; i <= N; i++) {
+        long tot = 0;
+        for (int k = 0; k < 5; k++) tot += s->bnd[i].rows[k];
+        if (tot > out_max) out_max = tot;
+    }
+    s->bnd_arg = calloc((size_t)work_sizes[0], sizeof(double *));
+    s->bnd_res = calloc((size_t)work_sizes[1], sizeof(double *));
+    s->bnd_iw = calloc((size_t)work_sizes[2], sizeof(int));
+    s->bnd_w = calloc((size_t)work_sizes[3], sizeof(double));
+    s->bnd_out = calloc((size_t)out_max, sizeof(double));
+    if (!s->bnd_arg || !s->bnd_res || !s->bnd_iw || !s->bnd_w || !s->bnd_out) {
+        cfmpc_set_err(err, errlen, "out of memory");
+        return -1;
+    }
+    return 0;
+}
+
+/* Model functions, index sets, default W (identity until Python sets the real one). */
+static int set_model(cfmpc_solver *s)
+{
+    int N = s->N;
+    for (int i = 0; i < N; i++) ocp_nlp_in_set(s->config, s->dims, s->in, i, "Ts", &s->Ts[i]);
+    for (int i = 0; i <= N; i++) {
+        external_function_param_casadi **f = s->fun + i * FUN_COUNT;
+        if (i < N) {
+            ocp_nlp_dynamics_model_set(s->config, s->dims, s->in, i, "disc_dyn_fun", f[FUN_DYN]);
+            ocp_nlp_dynamics_model_set(s->config, s->dims, s->in, i, "disc_dyn_fun_jac",
+                                       f[FUN_DYN_JAC]);
+        }
+        ocp_nlp_cost_model_set(s->config, s->dims, s->in, i, "nls_y_fun", f[FUN_Y]);
+        ocp_nlp_cost_model_set(s->config, s->dims, s->in, i, "nls_y_fun_jac", f[FUN_Y_JAC]);
+        if (DIM(s, nh, i) > 0) {
+            ocp_nlp_constraints_model_set(s->config, s->dims, s->in, i, "nl_constr_h_fun",
+                                          f[FUN_H]);
+            ocp_nlp_constraints_model_set(s->config, s->dims, s->in, i, "nl_constr_h_fun_jac",
+                                          f[FUN_H_JAC]);
+        }
+        int ny = DIM(s, ny, i);
+        if (ny > 0) {
+            memset(s->scratch, 0, sizeof(double) * (size_t)(ny * ny));
+            for (int j = 0; j < ny; j++) s->scratch[j * ny + j] = 1.0;
+            ocp_nlp_cost_model_set(s->config, s->dims, s->in, i, "W", s->scratch);
+        }
+        if (DIM(s, nbx, i) > 0)
+            ocp_nlp_constraints_model_set(s->config, s->dims, s->in, i, "idxbx",
+                                          s->idxbx + s->off_idxbx[i]);
+        if (DIM(s, nbu, i) > 0)
+            ocp_nlp_constraints_model_set(s->config, s->dims, s->in, i, "idxbu",
+                                          s->idxbu + s->off_idxbu[i]);
+        int *sp = s->idxs + s->off_idxs[i];
+        static const char *const snames[] = {"idxsbu", "idxsbx", "idxsg", "idxsh"};
+        static const int sdims[] = {DIM_nsbu, DIM_nsbx, DIM_nsg, DIM_nsh};
+        for (int k = 0; k < 4; k++) {
+            int n = s->dim[sdims[k]][i];
+            if (n > 0) ocp_nlp_constraints_model_set(s->config, s->dims, s->in, i, snames[k], sp);
+            sp += n;
+        }
+    }
+    int *idxbxe = malloc(sizeof(int) * (size_t)(DIM(s, nx, 0) > 0 ? DIM(s, nx, 0) : 1));
+    if (!idxbxe) return -1;
+    for (int j = 0; j < DIM(s, nx, 0); j++) idxbxe[j] = j;
+    ocp_nlp_constraints_model_set(s->config, s->dims, s->in, 0, "idxbxe", idxbxe);
+    free(idxbxe);
+    return 0;
+}
+
+/* Creates a solver. dims: (N+1) x DIM_COUNT row-major (CFMPC_DIMS order); idx: per stage
+ * idxbx, idxbu, idxsbu, idxsbx, idxsg, idxsh concatenated (the slack order); Ts: N+1 (last ignored);
+ * stage_model: N+1 indices into fun_names, which holds n_models * FUN_COUNT symbol names
+ * ("" where a function is absent). Returns NULL and a message in err on failure. */
+cfmpc_solver *cfmpc_solver_create(const char *lib_path, int N, const int *dims, const int *idx,
+                                  const double *Ts, const int *stage_model, int n_models,
+                                  const char **fun_names, const int *iopt, const double *dopt,
+                                  char *err, int errlen)
+{
+    if (N < 1 || !lib_path || !dims || !idx || !Ts || !stage_model || !fun_names || !iopt ||
+        !dopt) {
+        cfmpc_set_err(err, errlen, "invalid arguments");
+        return NULL;
+    }
+    cfmpc_solver *s = calloc(1, sizeof *s);
+    if (!s) {
+        cfmpc_set_err(err, errlen, "out of memory");
+        return NULL;
+    }
+    s->devnull = -1;
+    s->N = N;
+    memcpy(s->iopt, iopt, sizeof s->iopt);
+    memcpy(s->dopt, dopt, sizeof s->dopt);
+    int n1 = N + 1;
+#define FAIL(...)                                       \
+    do {                                                \
+        cfmpc_set_err(err, errlen, __VA_ARGS__);        \
+        cfmpc_solver_destroy(s);                        \
+        return NULL;                                    \
+    } while (0)
+    for (int j = 0; j < DIM_COUNT; j++) {
+        s->dim[j] = malloc(sizeof(int) * (size_t)n1);
+        if (!s->dim[j]) FAIL("out of memory");
+        for (int i = 0; i < n1; i++) s->dim[j][i] = dims[DIM_COUNT * i + j];
+    }
+    if (DIM(s, nu, N) != 0) FAIL("terminal stage must have nu = 0");
+    s->Ts = malloc(sizeof(double) * (size_t)n1);
+    s->fun = calloc((size_t)n1 * FUN_COUNT, sizeof *s->fun);
+    s->bnd = calloc((size_t)n1, sizeof *s->bnd);
+    size_t scratch = 1;
+    for (int i = 0; i < n1; i++) {
+        size_t ny = (size_t)DIM(s, ny, i), nux = (size_t)(DIM(s, nu, i) + DIM(s, nx, i));
+        size_t ng = (size_t)DIM(s, ng, i);
+        if (ny * ny > scratch) scratch = ny * ny;
+        if (nux * nux > scratch) scratch = nux * nux;
+        if (ng * nux > scratch) scratch = ng * nux;
+    }
+    s->scratch = calloc(scratch, sizeof(double));
+    s->iter_rows = iopt[IO_max_iter] > 0 ? iopt[IO_max_iter] : 1;
+    s->iter_stats = calloc((size_t)s->iter_rows * IC_COUNT, sizeof(double));
+    if (!s->Ts || !s->fun || !s->bnd || !s->scratch || !s->iter_stats)
+        FAIL("out of memory");
+    if (copy_index_sets(s, idx) != 0 || alloc_bounds(s) != 0) FAIL("out of memory");
+    for (int i = 0; i < n1; i++) s->Ts[i] = (i < N) ? Ts[i] : 1.0;
+
+    s->dl = dlopen(lib_path, RTLD_NOW | RTLD_LOCAL);
+    if (!s->dl) {
+        const char *e = dlerror();
+        FAIL("cannot load '%s': %s", lib_path, e ? e : "?");
+    }
+    if (load_functions(s, stage_model, n_models, fun_names, err, errlen) != 0) {
+        cfmpc_solver_destroy(s);
+        return NULL;
+    }
+    if (create_plan_and_dims(s) != 0) FAIL("creating the acados plan/config/dims failed");
+    s->in = ocp_nlp_in_create(s->config, s->dims);
+    if (!s->in) FAIL("ocp_nlp_in_create failed");
+    if (set_model(s) != 0) FAIL("out of memory");
+    s->opts = ocp_nlp_solver_opts_create(s->config, s->dims);
+    if (!s->opts) FAIL("ocp_nlp_solver_opts_create failed");
+    apply_options(s);
+    s->out = ocp_nlp_out_create(s->config, s->dims);
+    if (!s->out) FAIL("ocp_nlp_out_create failed");
+    s->solver = ocp_nlp_solver_create(s->config, s->dims, s->opts);
+    if (!s->solver) FAIL("ocp_nlp_solver_create failed");
+    int st = ocp_nlp_precompute(s->solver, s->in, s->out);
+    if (st != 0) FAIL("ocp_nlp_precompute failed with status %d", st);
+    s->devnull = open("/dev/null", O_WRONLY | O_CLOEXEC);
+    s->duals_valid = false;
+#undef FAIL
+    return s;
+}
+
+void cfmpc_solver_destroy(cfmpc_solver *s)
+{
+    if (!s) return;
+    if (s->solver) ocp_nlp_solver_destroy(s->solver);
+    if (s->opts) ocp_nlp_solver_opts_destroy(s->opts);
+    if (s->out) ocp_nlp_out_destroy(s->out);
+    if (s->in) ocp_nlp_in_destroy(s->in);
+    if (s->dims) ocp_nlp_dims_destroy(s->dims);
+    if (s->config) ocp_nlp_config_destroy(s->config);
+    if (s->plan) ocp_nlp_plan_destroy(s->plan);
+    if (s->fun) {
+        for (int i = 0; i < (s->N + 1) * FUN_COUNT; i++) {
+            if (s->fun[i]) {
+                external_function_param_casadi_free(s->fun[i]);
+                free(s->fun[i]);
+            }
+        }
+        free(s->fun);
+    }
+    if (s->dl) dlclose(s->dl);
+    if (s->devnull >= 0) close(s->devnull);
+    for (int j = 0; j < DIM_COUNT; j++) free(s->dim[j]);
+    for (int b = 0; b < B_COUNT; b++) {
+        free(s->raw_lo[b]);
+        free(s->raw_up[b]);
+        free(s->off[b]);
+    }
+    free(s->p_copy);
+    free(s->off_p);
+    free(s->bnd);
+    free(s->bnd_arg);
+    free(s->bnd_res);
+    free(s->bnd_iw);
+    free(s->bnd_w);
+    free(s->bnd_out);
+    free(s->stand_lo);
+    free(s->stand_up);
+    free(s->idxbx);
+    free(s->idxbu);
+    free(s->idxs);
+    free(s->off_idxbx);
+    free(s->off_idxbu);
+    free(s->off_idxs);
+    free(s->Ts);
+    free(s->scratch);
+    free(s->iter_stats);
+    free(s);
+}

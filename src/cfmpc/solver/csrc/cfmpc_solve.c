@@ -1,0 +1,298 @@
+/* Solving with a cfmpc solver.
+ *
+ * Modes of cfmpc_solve:
+ *  - native: acados SQP (nlp_solver SQP without adaptive strategies or cfmpc projection);
+ *  - driven: an acados SQP_RTI solver run phase by phase, one SQP iteration per
+ *    (preparation, feedback) pair: after the preparation (linearisation at the current
+ *    iterate) the NLP residuals are exact, so the glue checks the stopping tolerances, adds the
+ *    (fixed or adaptive) Levenberg-Marquardt term, projects the Hessian blocks (cfmpc
+ *    projection), sets the adaptive QP tolerances, then runs the feedback (QP + full step).
+ *
+ * QP warm start: with qp_warm_start = 2 HPIPM starts from the previous QP's duals and slacks.
+ * After creation, a dual reset or a failed QP those are not a valid interior point, so the
+ * next QP is warm-started from the primal only (1): HPIPM then initialises every slack and
+ * dual strictly positive from the constraints (its own initialisation); 2 resumes after it.
+ */
+#define _GNU_SOURCE
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "blasfeo_d_aux.h"
+#include "cfmpc_glue.h"
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Zeros all multipliers and slacks and resets the QP solver memory (cold start). */
+void cfmpc_reset_duals(cfmpc_solver *s)
+{
+    if (!s) return;
+    for (int i = 0; i <= s->N; i++) {
+        if (i < s->N) blasfeo_dvecse(DIM(s, nx, i + 1), 0.0, s->out->pi + i, 0);
+        int ns = DIM(s, nsbx, i) + DIM(s, nsbu, i) + DIM(s, nsg, i) + DIM(s, nsh, i);
+        int ni = 2 * (DIM(s, nbx, i) + DIM(s, nbu, i) + DIM(s, ng, i) + DIM(s, nh, i) + ns);
+        blasfeo_dvecse(ni, 0.0, s->out->lam + i, 0);
+        blasfeo_dvecse(ni, 0.0, s->out->t + i, 0);
+    }
+    ocp_nlp_solver_reset_qp_memory(s->solver, s->in, s->out);
+    s->duals_valid = false;
+}
+
+static void add_stats_times(cfmpc_solver *s, double *st, bool lin, bool qp)
+{
+    double t = 0.0;
+    ocp_nlp_get(s->config, s->solver, "time_tot", &t);
+    st[S_time_tot] += t;
+    if (lin) {
+        ocp_nlp_get(s->config, s->solver, "time_lin", &t);
+        st[S_time_lin] += t;
+    }
+    if (qp) {
+        ocp_nlp_get(s->config, s->solver, "time_qp_sol", &t);
+        st[S_time_qp] += t;
+        ocp_nlp_get(s->config, s->solver, "time_qp_solver_call", &t);
+        st[S_time_qp_solver] += t;
+        ocp_nlp_get(s->config, s->solver, "time_reg", &t);
+        st[S_time_reg] += t;
+    }
+}
+
+static void set_qp_tol(cfmpc_solver *s, const double tol[4])
+{
+    ocp_nlp_solver_opts_set(s->config, s->opts, "qp_tol_stat", (void *)&tol[0]);
+    ocp_nlp_solver_opts_set(s->config, s->opts, "qp_tol_eq", (void *)&tol[1]);
+    ocp_nlp_solver_opts_set(s->config, s->opts, "qp_tol_ineq", (void *)&tol[2]);
+    ocp_nlp_solver_opts_set(s->config, s->opts, "qp_tol_comp", (void *)&tol[3]);
+}
+
+/* The QP warm start of the next QP (see the file comment). */
+static int qp_warm_start_now(const cfmpc_solver *s, int k)
+{
+    int ws = s->iopt[IO_qp_warm_start];
+    if (k == 0 && !s->iopt[IO_warm_start_first_qp]) return 0;
+    if (ws == 2 && !s->duals_valid) return 1;
+    return ws;
+}
+
+/* acados' inequality residual is |ineq_fun + t| per entry; a masked entry's t is HPIPM's
+ * frozen initial value, not a slack of the constraint: leave the masked entries out. */
+static double masked_res_ineq(cfmpc_solver *s, ocp_nlp_memory *mem)
+{
+    double r = 0.0;
+    for (int i = 0; i <= s->N; i++) {
+        int ns = DIM(s, nsbx, i) + DIM(s, nsbu, i) + DIM(s, nsg, i) + DIM(s, nsh, i);
+        int ni = 2 * (DIM(s, nbx, i) + DIM(s, nbu, i) + DIM(s, ng, i) + DIM(s, nh, i) + ns);
+        const double *res = mem->nlp_res->res_ineq[i].pa, *mask = mem->qp_in->d_mask[i].pa;
+        for (int j = 0; j < ni; j++)
+            if (mask[j] != 0.0 && fabs(res[j]) > r) r = fabs(res[j]);
+    }
+    return r;
+}
+
+static int solve_driven(cfmpc_solver *s, double *st)
+{
+    ocp_nlp_memory *mem = cfmpc_nlp_mem(s);
+    ocp_nlp_opts *nlp_opts = cfmpc_nlp_opts(s);
+    ocp_nlp_workspace *work = NULL;
+    s->config->work_get(s->config, s->dims, s->solver->work, "nlp_work", &work);
+    const int *io = s->iopt;
+    const double *d = s->dopt;
+    const bool rti = io[IO_nlp_solver] == 1;
+    const int max_iter = rti ? 1 : io[IO_max_iter];
+    int status = ACADOS_MAXITER, k = 0, qp_total = 0, qp_status = 0, n_rows = 0;
+    double mu = d[DO_lm_mu0], mu_bar = d[DO_lm_mu0];
+    double lm = io[IO_adaptive_lm] ? 0.0 : d[DO_lm];
+    double qp_tol = d[DO_qp_tol_stat];
+    for (k = 0; k < max_iter; k++) {
+        int phase = 1;
+        ocp_nlp_solver_opts_set(s->config, s->opts, "rti_phase", &phase);
+        ocp_nlp_solve(s->solver, s->in, s->out);
+        add_stats_times(s, st, true, false);
+        ocp_nlp_res_compute(s->dims, s->in, s->out, mem->nlp_res, mem);
+        ocp_nlp_res *r = mem->nlp_res;
+        if (io[IO_mask_bounds]) r->inf_norm_res_ineq = masked_res_ineq(s, mem);
+        double res[4] = {r->inf_norm_res_stat, r->inf_norm_res_eq, r->inf_norm_res_ineq,
+                         r->inf_norm_res_comp};
+        double *row = s->iter_stats + (size_t)k * IC_COUNT;
+        for (int j = 0; j < IC_COUNT; j++) row[j] = 0.0;
+        for (int j = 0; j < 4; j++) row[j] = res[j];
+        n_rows = k + 1;
+        st[S_res_stat] = res[0];
+        st[S_res_eq] = res[1];
+        st[S_res_ineq] = res[2];
+        st[S_res_comp] = res[3];
+        if (isnan(res[0]) || isnan(res[1]) || isnan(res[2]) || isnan(res[3])) {
+            status = ACADOS_NAN_DETECTED;
+            break;
+        }
+        if (!rti && res[0] < d[DO_tol_stat] && res[1] < d[DO_tol_eq] &&
+            res[2] < d[DO_tol_ineq] && res[3] < d[DO_tol_comp]) {
+            status = ACADOS_SUCCESS;
+            break;
+        }
+        if (io[IO_adaptive_lm]) {
+            /* acados-master rule; the step is always full (fixed_step globalization) */
+            if (k > 0) {
+                double tmp = mu;
+                mu = fmax(d[DO_lm_mu_min], mu_bar / d[DO_lm_lam]);
+                mu_bar = tmp;
+            }
+            ocp_nlp_cost_compute(s->config, s->dims, s->in, s->out, nlp_opts, mem, work);
+            lm = d[DO_lm_obj_scalar] * mem->cost_value * mu;
+        }
+        if (lm > 0.0) {
+            for (int i = 0; i <= s->N; i++)
+                blasfeo_ddiare(DIM(s, nu, i) + DIM(s, nx, i), lm * s->Ts[i],
+                               mem->qp_in->RSQrq + i, 0, 0);
+        }
+        if (io[IO_adaptive_qp_tol]) {
+            double joint = 0.0;
+            for (int j = 0; j < 4; j++)
+                joint = fmax(joint, fmin(d[DO_qptol_red] * res[j], d[DO_qptol_max]));
+            double tol[4] = {fmax(joint, d[DO_qptol_safety] * d[DO_tol_stat]),
+                             fmax(joint, d[DO_qptol_safety] * d[DO_tol_eq]),
+                             fmax(joint, d[DO_qptol_safety] * d[DO_tol_ineq]),
+                             fmax(joint, d[DO_qptol_safety] * d[DO_tol_comp])};
+            set_qp_tol(s, tol);
+            qp_tol = tol[0];
+        }
+        int ws = qp_warm_start_now(s, k);
+        ocp_nlp_solver_opts_set(s->config, s->opts, "qp_warm_start", &ws);
+        phase = 2;
+        ocp_nlp_solver_opts_set(s->config, s->opts, "rti_phase", &phase);
+        int fb = ocp_nlp_solve(s->solver, s->in, s->out);
+        add_stats_times(s, st, false, true);
+        int qp_iter = 0;
+        ocp_nlp_get(s->config, s->solver, "qp_status", &qp_status);
+        ocp_nlp_get(s->config, s->solver, "qp_iter", &qp_iter);
+        qp_total += qp_iter;
+        row[IC_qp_status] = qp_status;
+        row[IC_qp_iter] = qp_iter;
+        row[IC_lm] = lm;
+        row[IC_qp_tol] = qp_tol;
+        row[IC_qp_warm_start] = ws;
+        if (fb == ACADOS_QP_FAILURE) {
+            s->duals_valid = false;
+            status = ACADOS_QP_FAILURE;
+            k++;
+            break;
+        }
+        s->duals_valid = true;
+        if (rti) status = ACADOS_SUCCESS;
+    }
+    int phase0 = 0;
+    ocp_nlp_solver_opts_set(s->config, s->opts, "rti_phase", &phase0);
+    st[S_sqp_iter] = k;
+    st[S_qp_iter] = qp_total;
+    st[S_lm] = lm;
+    st[S_qp_tol] = qp_tol;
+    st[S_qp_status] = qp_status;
+    st[S_rows] = n_rows;
+    return status;
+}
+
+static int solve_native(cfmpc_solver *s, double *st)
+{
+    int ws = qp_warm_start_now(s, 1);
+    ocp_nlp_solver_opts_set(s->config, s->opts, "qp_warm_start", &ws);
+    int status = ocp_nlp_solve(s->solver, s->in, s->out);
+    add_stats_times(s, st, true, true);
+    s->duals_valid = status != ACADOS_QP_FAILURE;
+    int sqp_iter = 0, stat_n = 0;
+    double *stat = NULL;
+    ocp_nlp_get(s->config, s->solver, "sqp_iter", &sqp_iter);
+    ocp_nlp_get(s->config, s->solver, "stat_n", &stat_n);
+    ocp_nlp_get(s->config, s->solver, "stat", &stat);
+    /* stat row k: residuals of iterate k (cols 0-3); row k+1: status/iterations of QP k */
+    int n_res = (status == ACADOS_SUCCESS || status == ACADOS_NAN_DETECTED) ? sqp_iter + 1
+                                                                            : sqp_iter;
+    int rows = n_res > sqp_iter ? n_res : sqp_iter;
+    if (rows > s->iter_rows) rows = s->iter_rows;
+    int qp_total = 0;
+    for (int k = 0; k < rows; k++) {
+        double *row = s->iter_stats + (size_t)k * IC_COUNT;
+        for (int j = 0; j < IC_COUNT; j++) row[j] = 0.0;
+        if (k < n_res)
+            for (int j = 0; j < 4; j++) row[j] = stat[k * stat_n + j];
+        if (k < sqp_iter) {
+            row[IC_qp_status] = stat[(k + 1) * stat_n + 4];
+            row[IC_qp_iter] = stat[(k + 1) * stat_n + 5];
+            qp_total += (int)row[IC_qp_iter];
+            st[S_qp_status] = row[IC_qp_status];
+        }
+        row[IC_lm] = s->dopt[DO_lm];
+        row[IC_qp_tol] = s->dopt[DO_qp_tol_stat];
+        row[IC_qp_warm_start] = ws;
+    }
+    if (n_res > 0) {
+        int k = n_res - 1;
+        st[S_res_stat] = stat[k * stat_n + 0];
+        st[S_res_eq] = stat[k * stat_n + 1];
+        st[S_res_ineq] = stat[k * stat_n + 2];
+        st[S_res_comp] = stat[k * stat_n + 3];
+    }
+    st[S_sqp_iter] = sqp_iter;
+    st[S_qp_iter] = qp_total;
+    st[S_lm] = s->dopt[DO_lm];
+    st[S_qp_tol] = s->dopt[DO_qp_tol_stat];
+    st[S_rows] = rows;
+    return status;
+}
+
+/* Runs one solve; fills stats[S_COUNT]. Returns the acados status, or (nothing solved) -3
+ * when a bound pair is inconsistent (finite lower > upper), -4 when bnd_fun failed. */
+int cfmpc_solve(cfmpc_solver *s, double *stats)
+{
+    if (!s || !stats) return -1;
+    double t0 = now_s();
+    for (int j = 0; j < S_COUNT; j++) stats[j] = 0.0;
+    stats[S_res_stat] = stats[S_res_eq] = stats[S_res_ineq] = stats[S_res_comp] = NAN;
+    int rc = cfmpc_flush(s);
+    if (rc != 0) {
+        stats[S_status] = rc;
+        return rc;
+    }
+    int saved = -1;
+    if (s->iopt[IO_suppress_stdout] && s->devnull >= 0) {
+        fflush(stdout);
+        saved = dup(STDOUT_FILENO);
+        if (saved >= 0) dup2(s->devnull, STDOUT_FILENO);
+    }
+    int status = s->iopt[IO_driven] ? solve_driven(s, stats) : solve_native(s, stats);
+    ocp_nlp_eval_cost(s->solver, s->in, s->out);
+    ocp_nlp_memory *mem = cfmpc_nlp_mem(s);
+    stats[S_cost] = mem ? mem->cost_value : NAN;
+    if (saved >= 0) {
+        fflush(stdout);
+        dup2(saved, STDOUT_FILENO);
+        close(saved);
+    }
+    stats[S_status] = status;
+    stats[S_time_glue] = now_s() - t0;
+    return status;
+}
+
+/* Per-iteration statistics of the last solve: min(rows, max_iter) rows of IC_COUNT. */
+int cfmpc_iter_stats(cfmpc_solver *s, double *out, int rows)
+{
+    if (!s || !out) return -1;
+    int n = rows < s->iter_rows ? rows : s->iter_rows;
+    memcpy(out, s->iter_stats, sizeof(double) * (size_t)n * IC_COUNT);
+    return n;
+}
+
+/* Changes the SQP iteration budget (1 .. the value at creation). */
+int cfmpc_set_max_iter(cfmpc_solver *s, int max_iter)
+{
+    if (!s || max_iter < 1 || max_iter > s->iter_rows) return -1;
+    s->iopt[IO_max_iter] = max_iter;
+    if (!s->iopt[IO_driven]) ocp_nlp_solver_opts_set(s->config, s->opts, "max_iter", &max_iter);
+    return 0;
+}
