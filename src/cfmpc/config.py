@@ -38,6 +38,7 @@ from typing import Any, ClassVar, Literal, TypeVar, Union, get_args, get_origin
 import numpy as np
 
 from cfmpc.errors import ConfigError
+from cfmpc.ocp.terms import JOINTS, SRB_COSTS, WB_COSTS, term_table
 from cfmpc.solver.options import SolverOptions
 
 __all__ = [
@@ -274,155 +275,76 @@ class CostTerm(_Section):
             _nonnegative(w, f"weight[{i}]")
 
 
-def _term(*weight: float) -> Any:
-    return dataclasses.field(default_factory=lambda: CostTerm(weight=tuple(weight)))
-
-
-_JOINTS = 0  # marker in a size table: 1 (broadcast to all joints) or one weight per joint
-
-
 class _CostTable(_Section):
-    """Shared behaviour of :class:`WBCost` and :class:`SRBCost` (terms are fields)."""
+    """Shared behaviour of the cost tables (one :class:`CostTerm` field per weight entry of the
+    phase's terms in :mod:`cfmpc.ocp.terms`)."""
 
     __slots__ = ()
     _PREFIX: ClassVar[str] = "cost"
-    _SIZES: ClassVar[Mapping[str, tuple[int, ...]]] = {}
-    _INPUT_TERMS: ClassVar[frozenset[str]] = frozenset()
+    _SPECS: ClassVar[Mapping[str, Any]] = {}
 
     def validate(self) -> None:
-        """Check each term's weight length against its allowed sizes."""
-        for name, sizes in self._SIZES.items():
+        """Check each entry's weight length against the term's allowed sizes."""
+        for name, spec in self._SPECS.items():
             term: CostTerm = getattr(self, name)
             n = len(term.weight)
-            if _JOINTS in sizes:
-                continue  # 1 or n_j: checked against the robot by vector()
+            if JOINTS in spec.sizes:
+                continue  # 1 or n_j: checked against the robot when the problem is built
             _require(
-                n in sizes,
+                n in spec.sizes,
                 f"{name}.weight",
-                f"has {n} entries, expected {' or '.join(map(str, sizes))}",
+                f"has {n} entries, expected {' or '.join(map(str, spec.sizes))}",
             )
 
     def term_names(self) -> tuple[str, ...]:
-        """All term names, in table order."""
-        return tuple(self._SIZES)
+        """All weight entries, in table order."""
+        return tuple(self._SPECS)
 
-    def enabled_terms(self, *, inputs: bool = True) -> tuple[str, ...]:
-        """Names of the enabled terms; ``inputs=False`` omits the input-dependent ones."""
-        return tuple(
-            n
-            for n in self._SIZES
-            if getattr(self, n).enabled and (inputs or n not in self._INPUT_TERMS)
-        )
-
-    def is_input_term(self, name: str) -> bool:
-        """Whether the term depends on the control input (dropped at transition/terminal nodes)."""
-        return name in self._INPUT_TERMS
-
-    def vector(self, name: str, size: int) -> np.ndarray:
-        """Weights of term ``name`` as a length-``size`` vector (length-1 weights broadcast)."""
-        if name not in self._SIZES:
-            raise ConfigError(f"{self._PREFIX}: unknown cost term '{name}'")
-        w = np.asarray(getattr(self, name).weight, dtype=float)
-        if w.size == size:
-            return w.copy()
-        if w.size == 1 and (_JOINTS in self._SIZES[name] or 1 in self._SIZES[name]):
-            return np.full(size, w[0])
-        raise ConfigError(
-            f"{self._PREFIX}.{name}.weight: has {w.size} entries, the problem needs {size} (or 1)"
-        )
+    def enabled(self, name: str) -> bool:
+        """Whether weight entry ``name`` is enabled."""
+        return bool(getattr(self, name).enabled)
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
-class WBCost(_CostTable):
-    """Whole-body stage cost terms, eq. (6) and Table I (WB phase).
+def _cost_table(cls_name: str, prefix: str, costs: tuple[Any, ...], doc: str) -> type:
+    """A frozen config dataclass with one CostTerm field per weight entry of ``costs``,
+    defaulting to the terms' Table I values."""
+    specs = term_table(costs)
 
-    The transition cost ``L_t`` (node ``x_wb,N_wb``) uses these terms without the input terms
-    (``torque``, ``wrench``).
-    """
+    def default(w: Any) -> Any:
+        return dataclasses.field(default_factory=lambda: CostTerm(weight=tuple(
+            float(x) for x in w.default)))
 
-    _PREFIX: ClassVar[str] = "cost.wb"
-    _SIZES: ClassVar[Mapping[str, tuple[int, ...]]] = {
-        "base_pose": (6,),
-        "joint_pos": (_JOINTS,),
-        "base_vel": (6,),
-        "joint_vel": (_JOINTS,),
-        "foot_height": (1,),
-        "foot_roll_pitch": (2,),
-        "foot_yaw": (1,),
-        "foot_hip_y": (1,),
-        "foot_vel_swing": (3,),
-        "foot_vel_approach": (3,),
-        "torque": (_JOINTS,),
-        "wrench": (1, 6),
-    }
-    _INPUT_TERMS: ClassVar[frozenset[str]] = frozenset({"torque", "wrench"})
-
-    base_pose: CostTerm = _term(0, 0, 50, 10, 10, 1)
-    """W_q base position/orientation (x, y, z, roll, pitch, yaw) (1/m^2, 1/rad^2)."""
-    joint_pos: CostTerm = _term(1e-8)
-    """W_q joint position regularization, 1 (all joints) or n_j entries (1/rad^2)."""
-    base_vel: CostTerm = _term(40, 40, 10, 10, 10, 1)
-    """W_v base velocity (vx, vy, vz, wx, wy, wz) in the base frame (s^2/m^2, s^2/rad^2)."""
-    joint_vel: CostTerm = _term(0.05)
-    """W_v joint velocity, 1 or n_j entries (s^2/rad^2)."""
-    foot_height: CostTerm = _term(10)
-    """w_h foot height to the swing reference, per foot (1/m^2)."""
-    foot_roll_pitch: CostTerm = _term(30, 30)
-    """w_phi, w_theta foot roll and pitch (1/rad^2)."""
-    foot_yaw: CostTerm = _term(60)
-    """w_psi foot yaw in the base frame (1/rad^2)."""
-    foot_hip_y: CostTerm = _term(10)
-    """w_yb foot-hip distance along the base y axis (1/m^2)."""
-    foot_vel_swing: CostTerm = _term(1, 1, 1)
-    """W_p swing-foot velocity (x, y, z) to its reference, swing stages (s^2/m^2)."""
-    foot_vel_approach: CostTerm = _term(10, 10, 30)
-    """W_p swing-foot velocity (x, y, z), approach stages (one WB step before touchdown)."""
-    torque: CostTerm = _term(1e-13)
-    """W_u joint torque regularization, 1 or n_j entries (1/(N m)^2)."""
-    wrench: CostTerm = _term(1e-8)
-    """W_u contact wrench regularization, 1 or 6 entries (fx, fy, fz, mx, my, mz) (1/N^2, ...)."""
+    cls = dataclasses.make_dataclass(
+        cls_name,
+        [(key, CostTerm, default(w)) for key, w in specs.items()],
+        bases=(_CostTable,),
+        frozen=True,
+        slots=True,
+        namespace={"_PREFIX": prefix, "_SPECS": specs,
+                   "__doc__": doc + "\n\nEntries: " + "; ".join(
+                       f"``{k}``: {w.doc}" for k, w in specs.items())},
+    )
+    cls.__module__ = __name__
+    return cls
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
-class SRBCost(_CostTable):
-    """Single-rigid-body stage cost terms, eq. (13) and Table I (SRB phase).
-
-    The terminal cost ``L_f`` uses these terms without the input terms (``foot_vel``, i.e. the
-    p-dot inputs, and ``wrench``).
-    """
-
-    _PREFIX: ClassVar[str] = "cost.srb"
-    _SIZES: ClassVar[Mapping[str, tuple[int, ...]]] = {
-        "base_pose": (6,),
-        "base_vel": (6,),
-        "foot_pos_xy": (2,),
-        "foot_height": (1,),
-        "foot_vel": (1, 3),
-        "wrench": (1, 6),
-    }
-    _INPUT_TERMS: ClassVar[frozenset[str]] = frozenset({"foot_vel", "wrench"})
-
-    base_pose: CostTerm = _term(0, 0, 50, 10, 10, 1)
-    """W_qb base position/orientation (x, y, z, roll, pitch, yaw) (1/m^2, 1/rad^2)."""
-    base_vel: CostTerm = _term(40, 40, 10, 10, 10, 1)
-    """W_vb base velocity (vx, vy, vz, wx, wy, wz) (s^2/m^2, s^2/rad^2)."""
-    foot_pos_xy: CostTerm = _term(100, 100)
-    """W_p foot position in the base frame, x and y, to the below-hip reference (1/m^2)."""
-    foot_height: CostTerm = _term(10)
-    """W_h world foot height to the swing reference (1/m^2)."""
-    foot_vel: CostTerm = _term(2)
-    """W_usrb foot velocity inputs p-dot, 1 or 3 entries (s^2/m^2)."""
-    wrench: CostTerm = _term(1e-8)
-    """W_usrb contact wrench regularization, 1 or 6 entries (1/N^2, ...)."""
+WBCost = _cost_table(
+    "WBCost", "cost.wb", WB_COSTS,
+    "Whole-body stage cost, eq. (6) and Table I (WB phase); the transition cost L_t uses the "
+    "terms without the input terms (torque, wrench).")
+SRBCost = _cost_table(
+    "SRBCost", "cost.srb", SRB_COSTS,
+    "Single-rigid-body stage cost, eq. (13) and Table I (SRB phase); the terminal cost L_f "
+    "uses the terms without the input terms (foot_vel, wrench).")
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class CostConfig(_Section):
     """Cost tables of both phases (transition / terminal reuse them, minus the input terms)."""
 
-    wb: WBCost = dataclasses.field(default_factory=WBCost)
+    wb: WBCost = dataclasses.field(default_factory=WBCost)  # type: ignore[valid-type]
     """Whole-body stage and transition cost."""
-    srb: SRBCost = dataclasses.field(default_factory=SRBCost)
+    srb: SRBCost = dataclasses.field(default_factory=SRBCost)  # type: ignore[valid-type]
     """Single-rigid-body stage and terminal cost."""
 
 
@@ -493,6 +415,10 @@ class ConstraintsConfig(_Section):
     """Enforce the robot's joint velocity limits (box on the state)."""
     torque_limits: bool = True
     """Enforce the robot's torque limits (box on the input; always hard)."""
+    forms: Literal["cheapest", "nonlinear"] = "cheapest"
+    """Solver form of the constraints: "cheapest" gives each constraint the cheapest form its
+    expression allows (boxes on x / u, linear rows, nonlinear rows); "nonlinear" makes them
+    all nonlinear rows (the same constraints, for comparison)."""
     slack_joint_limits: Slack = dataclasses.field(
         default_factory=lambda: Slack(soft=True, l1=1e2, l2=1e3)
     )

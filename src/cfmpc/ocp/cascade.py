@@ -23,6 +23,7 @@ bias term: a0 = -M^-1 (n + D v0).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -33,14 +34,22 @@ from cfmpc.kinematics import SymbolicKinematics, quat_matrix_sx
 from cfmpc.ocp.layout import Layout
 from cfmpc.ocp.model import SlackSpec, StageModel
 from cfmpc.ocp.problem import Phase, Problem
+from cfmpc.ocp.terms import (
+    SRB_CONSTRAINTS,
+    SRB_COSTS,
+    WB_CONSTRAINTS,
+    WB_COSTS,
+    Build,
+    ConstraintSpec,
+    CostSpec,
+    expand_weight,
+)
 from cfmpc.ocp.wrench_cone import wrench_cone_matrix
 from cfmpc.robot import Robot
 
 __all__ = [
     "CascadeModels",
     "ContactGeometry",
-    "FREE_FOOT_VELOCITY",
-    "FREE_FOOT_ANGLE",
     "build_models",
     "build_problem",
     "contact_geometry",
@@ -49,12 +58,6 @@ __all__ = [
 ]
 
 SIDES = ("left", "right")
-
-#: Finite "inactive" bound of the no-slip rows during swing (m/s, rad/s). acados v0.2.2 does not
-#: mask infinite bounds and huge ones stall HPIPM, so inactive rows get a loose finite bound.
-FREE_FOOT_VELOCITY = 20.0
-#: Finite bound of the sole roll/pitch rows during swing (rad).
-FREE_FOOT_ANGLE = 1.5
 
 
 @dataclass(frozen=True)
@@ -107,9 +110,15 @@ def srb_param_layout(nq: int) -> Layout:
     return Layout([("q0", nq), ("mass", 1), ("inertia_inv", 9), ("com", 3)], name="p_srb")
 
 
+
 @dataclass
 class CascadeModels:
-    """The stage models of one configuration, with the sizes the controller needs."""
+    """The stage models of one configuration, with the sizes the controller needs.
+
+    terms: per model name, the cost and constraint terms it was built from (in model order);
+    weights: per phase ("wb", "srb"), every enabled weight entry expanded to its residual
+    (the per-node weight writers start from these).
+    """
 
     wb: StageModel
     transition: StageModel
@@ -120,115 +129,67 @@ class CascadeModels:
     dt_wb: float
     dt_srb: float
     geometry: ContactGeometry
+    terms: dict[str, tuple[tuple[CostSpec, ...], tuple[ConstraintSpec, ...]]]
+    weights: dict[str, dict[str, np.ndarray]]
 
 
-def _base_pose_residual(dq_base: ca.SX, q0: ca.SX) -> ca.SX:
-    """[R0 dp (world-frame displacement, m), dtheta (rad)]: W_q's (x, y, z) weights act on
-    world axes, so the height weight is on the world height whatever the base's tilt."""
-    return ca.vertcat(quat_matrix_sx(q0[3:7]) @ dq_base[0:3], dq_base[3:6])
+def _add_terms(m: StageModel, build: Build, costs: tuple[CostSpec, ...],
+               constraints: tuple[ConstraintSpec, ...], table: Any, prefix: str, cfg: Config,
+               weights: dict[str, np.ndarray], *, inputs: bool
+               ) -> tuple[tuple[CostSpec, ...], tuple[ConstraintSpec, ...]]:
+    """Add the enabled terms of a phase to a model (``inputs=False``: the state-only ones)."""
+    nj = build.robot.nj
+    used_c: list[CostSpec] = []
+    for spec in costs:
+        if spec.inputs and not inputs:
+            continue
+        keys = [w.key for w in spec.weights if table.enabled(w.key)]
+        if not keys:
+            continue
+        res = spec.residual(build)
+        block = int(res.numel()) // (2 if spec.per_foot else 1)
+        for w in spec.weights:
+            if table.enabled(w.key):
+                try:
+                    weights[w.key] = expand_weight(getattr(table, w.key).weight, w, block,
+                                                   spec.per_foot, nj, f"{prefix}.{w.key}")
+                except ValueError as exc:
+                    raise ConfigError(f"robot '{build.robot.name}': {exc}") from None
+        m.add_cost(spec.name, res, weight=weights[keys[0]])
+        used_c.append(spec)
+    used_g: list[ConstraintSpec] = []
+    for spec in constraints:
+        if (spec.inputs and not inputs) or (spec.enabled and not spec.enabled(cfg.constraints)):
+            continue
+        slack = spec.slack(cfg.constraints) if spec.slack else None
+        lo, up = spec.bounds(build)
+        m.add_constraint(spec.name, spec.expr(build), lo, up,
+                         SlackSpec(*slack) if slack else None)
+        used_g.append(spec)
+    return tuple(used_c), tuple(used_g)
 
 
-def _slack(spec) -> SlackSpec | None:
-    return SlackSpec(spec.l1, spec.l2) if spec.soft else None
-
-
-def _add_wb_costs(m: StageModel, kin, cfg: Config, dq, v, q0, *, inputs: bool) -> None:
-    """Cost terms of eq. (6); ``inputs=False`` drops the input terms (transition cost L_t)."""
-    table = cfg.cost.wb
-    X, U = m.X, m.U
-    names = set(table.enabled_terms(inputs=inputs))
-    nj = X["dq_joints"].numel()
-
-    def add(name: str, residual, weight) -> None:
-        m.add_cost(name, residual, weight=weight)
-
-    if "base_pose" in names:
-        add("base_pose", _base_pose_residual(X["dq_base"], q0), table.vector("base_pose", 6))
-    if "joint_pos" in names:
-        add("joint_pos", X["dq_joints"], table.vector("joint_pos", nj))
-    if "base_vel" in names:
-        add("base_vel", X["v_base"], table.vector("base_vel", 6))
-    if "joint_vel" in names:
-        add("joint_vel", X["v_joints"], table.vector("joint_vel", nj))
-    if "foot_height" in names:
-        res = ca.vertcat(*[kin.foot_height(dq, q0, s) for s in SIDES])
-        add("foot_height", res, np.tile(table.vector("foot_height", 1), 2))
-    if "foot_roll_pitch" in names:
-        res = ca.vertcat(*[ca.vertcat(kin.foot_roll(dq, q0, s), kin.foot_pitch(dq, q0, s))
-                           for s in SIDES])
-        add("foot_roll_pitch", res, np.tile(table.vector("foot_roll_pitch", 2), 2))
-    if "foot_yaw" in names:
-        res = ca.vertcat(*[kin.foot_yaw(dq, q0, s) for s in SIDES])
-        add("foot_yaw", res, np.tile(table.vector("foot_yaw", 1), 2))
-    if "foot_hip_y" in names:
-        res = ca.vertcat(*[kin.foot_hip_y_distance(dq, q0, s) for s in SIDES])
-        add("foot_hip_y", res, np.tile(table.vector("foot_hip_y", 1), 2))
-    if names & {"foot_vel_swing", "foot_vel_approach"}:
-        # one residual; its per-node weight (swing / approach / stance = 0) is set each tick
-        res = ca.vertcat(*[kin.foot_velocity(dq, v, q0, s) for s in SIDES])
-        default = "foot_vel_swing" if "foot_vel_swing" in names else "foot_vel_approach"
-        add("foot_vel", res, np.tile(table.vector(default, 3), 2))
-    if inputs and "torque" in names:
-        add("torque", U["tau"], table.vector("torque", nj))
-    if inputs and "wrench" in names:
-        w6 = table.vector("wrench", 6)
-        add("wrench", ca.vertcat(U["w_left"], U["w_right"]), np.tile(w6, 2))
-
-
-def _add_wb_constraints(m: StageModel, kin, robot: Robot, cfg: Config, dq, v, q0,
-                        geo: ContactGeometry, *, inputs: bool) -> None:
-    """h_wb of Sec. II-A (or h_t without the input rows); defaults are the swing bounds."""
-    c = cfg.constraints
-    X, P = m.X, m.P
-    nv = robot.nv
-    if inputs:
-        A = ca.DM(geo.cone)
-        for s in SIDES:
-            m.add_constraint(f"cone_{s}", A @ m.U[f"w_{s}"], lower=geo.cone_floor, upper=0.0)
-    jc_v = ca.vertcat(*[ca.reshape(P[f"Jc_{s}"], 6, nv) @ v for s in SIDES])
-    m.add_constraint("no_slip", jc_v, lower=-FREE_FOOT_VELOCITY, upper=FREE_FOOT_VELOCITY,
-                     slack=_slack(c.slack_foot_kinematics))
-    heights = ca.vertcat(*[kin.foot_height(dq, q0, s) for s in SIDES])
-    m.add_constraint("foot_height", heights, lower=0.0, upper=c.h_max,
-                     slack=_slack(c.slack_foot_kinematics))
-    angles = ca.vertcat(*[ca.vertcat(kin.foot_roll(dq, q0, s), kin.foot_pitch(dq, q0, s))
-                          for s in SIDES])
-    m.add_constraint("foot_flat", angles, lower=-FREE_FOOT_ANGLE, upper=FREE_FOOT_ANGLE,
-                     slack=_slack(c.slack_foot_kinematics))
-    if c.joint_position_limits:
-        qj = P["q0"][7:] + X["dq_joints"]
-        m.add_constraint("joint_position", qj, lower=robot.q_min, upper=robot.q_max,
-                         slack=_slack(c.slack_joint_limits))
-    if c.joint_velocity_limits:
-        m.add_constraint("joint_velocity", X["v_joints"], lower=-robot.v_max, upper=robot.v_max,
-                         slack=_slack(c.slack_joint_limits))
-
-
-def _wb_model(name: str, robot: Robot, kin, cfg: Config, geo: ContactGeometry,
-              *, inputs: bool) -> StageModel:
+def _wb_model(name: str, robot: Robot, kin: SymbolicKinematics, cfg: Config,
+              geo: ContactGeometry, weights: dict[str, np.ndarray], *, inputs: bool
+              ) -> tuple[StageModel, Any]:
     nj, nv, nq = robot.nj, robot.nv, robot.nq
     x = Layout([("dq_base", 6), ("dq_joints", nj), ("v_base", 6), ("v_joints", nj)], name="x_wb")
     u = Layout([("tau", nj), ("w_left", 6), ("w_right", 6)], name="u_wb")
     p = wb_param_layout(nq, nv, u.size)
-    m = StageModel(name, x, u if inputs else None, p)
+    m = StageModel(name, x, u if inputs else None, p, forms=cfg.constraints.forms)
     dq = ca.vertcat(m.X["dq_base"], m.X["dq_joints"])
     v = ca.vertcat(m.X["v_base"], m.X["v_joints"])
     q0 = m.P["q0"]
-    _add_wb_costs(m, kin, cfg, dq, v, q0, inputs=inputs)
-    _add_wb_constraints(m, kin, robot, cfg, dq, v, q0, geo, inputs=inputs)
+    build = Build(m, robot, kin, cfg.constraints, geo,
+                  {"dq": dq, "v": v, "q0": q0, "R0": quat_matrix_sx(q0[3:7])})
+    terms = _add_terms(m, build, WB_COSTS, WB_CONSTRAINTS, cfg.cost.wb, "cost.wb", cfg,
+                       weights, inputs=inputs)
     if inputs:
-        if cfg.constraints.torque_limits:
-            m.add_bounds("u", "tau", robot.tau_min, robot.tau_max)
-        for s in SIDES:  # contact schedule (Sec. II-A.2): 0 <= f_z <= c f_z^max
-            lo = np.full(6, -np.inf)
-            up = np.full(6, np.inf)
-            lo[2], up[2] = 0.0, geo.fz_max
-            m.add_bounds("u", f"w_{s}", lo, up)
         a = ca.reshape(m.P["A"], nv, u.size) @ m.u + m.P["a0"]
         dt = cfg.horizon.dt_wb
         # eq. (2); the x layout [dq_base, dq_joints, v_base, v_joints] is [dq, v]
         m.set_dynamics(ca.vertcat(dq + dt * v, v + dt * a))
-    return m
+    return m, terms
 
 
 def _srb_layouts(nq: int) -> tuple[Layout, Layout, Layout]:
@@ -238,55 +199,15 @@ def _srb_layouts(nq: int) -> tuple[Layout, Layout, Layout]:
 
 
 def _srb_model(name: str, robot: Robot, cfg: Config, geo: ContactGeometry,
-               *, inputs: bool) -> StageModel:
+               weights: dict[str, np.ndarray], *, inputs: bool) -> tuple[StageModel, Any]:
     x, u, p = _srb_layouts(robot.nq)
-    m = StageModel(name, x, u if inputs else None, p)
+    m = StageModel(name, x, u if inputs else None, p, forms=cfg.constraints.forms)
     X, P = m.X, m.P
-    c = cfg.constraints
     R0 = quat_matrix_sx(P["q0"][3:7])
-    base_world = P["q0"][0:3] + R0 @ X["dq_base"][0:3]  # eq. (11), first term
-    foot_z = ca.vertcat(*[(base_world + R0 @ X[f"p_{s}"])[2] for s in SIDES])
-
-    table = cfg.cost.srb
-    names = set(table.enabled_terms(inputs=inputs))
-    if "base_pose" in names:
-        m.add_cost("base_pose", _base_pose_residual(X["dq_base"], P["q0"]),
-                   weight=table.vector("base_pose", 6))
-    if "base_vel" in names:
-        m.add_cost("base_vel", X["v_base"], weight=table.vector("base_vel", 6))
-    if "foot_pos_xy" in names:
-        res = ca.vertcat(*[X[f"p_{s}"][0:2] for s in SIDES])
-        m.add_cost("foot_pos_xy", res, weight=np.tile(table.vector("foot_pos_xy", 2), 2))
-    if "foot_height" in names:
-        m.add_cost("foot_height", foot_z, weight=np.tile(table.vector("foot_height", 1), 2))
-    if inputs and "foot_vel" in names:
-        res = ca.vertcat(m.U["pd_left"], m.U["pd_right"])
-        m.add_cost("foot_vel", res, weight=np.tile(table.vector("foot_vel", 3), 2))
-    if inputs and "wrench" in names:
-        res = ca.vertcat(m.U["w_left"], m.U["w_right"])
-        m.add_cost("wrench", res, weight=np.tile(table.vector("wrench", 6), 2))
-
+    build = Build(m, robot, None, cfg.constraints, geo, {"q0": P["q0"], "R0": R0})
+    terms = _add_terms(m, build, SRB_COSTS, SRB_CONSTRAINTS, cfg.cost.srb, "cost.srb", cfg,
+                       weights, inputs=inputs)
     if inputs:
-        A = ca.DM(geo.cone)
-        for s in SIDES:
-            m.add_constraint(f"cone_{s}", A @ m.U[f"w_{s}"], lower=geo.cone_floor, upper=0.0)
-        slip = ca.vertcat(*[X["v_base"][0:3] + m.U[f"pd_{s}"] for s in SIDES])  # eq. (12)
-        m.add_constraint("no_slip", slip, lower=-FREE_FOOT_VELOCITY, upper=FREE_FOOT_VELOCITY,
-                         slack=_slack(c.slack_foot_kinematics))
-    m.add_constraint("foot_height", foot_z, lower=0.0, upper=c.h_max,  # eq. (10)
-                     slack=_slack(c.slack_foot_kinematics))
-    reach = ca.vertcat(X["p_left"], X["p_right"])  # eq. (9)
-    m.add_constraint("reach", reach,
-                     lower=np.concatenate([c.reach_left.lower, c.reach_right.lower]),
-                     upper=np.concatenate([c.reach_left.upper, c.reach_right.upper]),
-                     slack=_slack(c.slack_reachability))
-
-    if inputs:
-        for s in SIDES:
-            lo = np.full(6, -np.inf)
-            up = np.full(6, np.inf)
-            lo[2], up[2] = 0.0, geo.fz_max
-            m.add_bounds("u", f"w_{s}", lo, up)
         U = m.U
         f_l, f_r = U["w_left"][0:3], U["w_right"][0:3]
         g_base = R0.T @ ca.DM(robot.gravity)
@@ -303,7 +224,7 @@ def _srb_model(name: str, robot: Robot, cfg: Config, geo: ContactGeometry,
             X["p_left"] + dt * U["pd_left"],
             X["p_right"] + dt * U["pd_right"],
         ))
-    return m
+    return m, terms
 
 
 def build_models(robot: Robot, cfg: Config, kin: SymbolicKinematics | None = None
@@ -312,20 +233,24 @@ def build_models(robot: Robot, cfg: Config, kin: SymbolicKinematics | None = Non
     kin = kin or SymbolicKinematics.from_robot(robot)
     geo = contact_geometry(robot, cfg)
     h = cfg.horizon
-    wb = _wb_model("wb", robot, kin, cfg, geo, inputs=True)
-    transition = _wb_model("transition", robot, kin, cfg, geo, inputs=False)
+    weights: dict[str, dict[str, np.ndarray]] = {"wb": {}, "srb": {}}
+    wb, t_wb = _wb_model("wb", robot, kin, cfg, geo, weights["wb"], inputs=True)
+    transition, t_tr = _wb_model("transition", robot, kin, cfg, geo, weights["wb"],
+                                 inputs=False)
+    terms = {"wb": t_wb, "transition": t_tr}
     srb = terminal = None
     if h.n_srb > 0:
-        srb = _srb_model("srb", robot, cfg, geo, inputs=True)
-        terminal = _srb_model("terminal", robot, cfg, geo, inputs=False)
+        srb, terms["srb"] = _srb_model("srb", robot, cfg, geo, weights["srb"], inputs=True)
+        terminal, terms["terminal"] = _srb_model("terminal", robot, cfg, geo, weights["srb"],
+                                                 inputs=False)
         dq = ca.vertcat(transition.X["dq_base"], transition.X["dq_joints"])
         feet = [kin.sole_position_body(dq, transition.P["q0"], s) for s in SIDES]
         transition.set_dynamics(  # eq. (14)
             ca.vertcat(transition.X["dq_base"], transition.X["v_base"], *feet),
             target=srb.x_layout,
         )
-    return CascadeModels(wb, transition, srb, terminal, h.n_wb, h.n_srb, h.dt_wb, h.dt_srb, geo)
-
+    return CascadeModels(wb, transition, srb, terminal, h.n_wb, h.n_srb, h.dt_wb, h.dt_srb, geo,
+                         terms, weights)
 
 
 def build_problem(models: CascadeModels, name: str = "cascade") -> Problem:

@@ -24,6 +24,8 @@ fallback            (n,)          fallback reason, "" for none
 contact_plan        (n, 2)        planned contact now (left, right)
 timing[k]           (n,)          solve-time breakdown (s), NaN where a tick lacks key k
 predicted[k]        (n, ...)      predicted trajectories; NaN where a tick lacks k
+stats[k]            (n, ...)      solver statistics (e.g. qp_iter: HPIPM iterations of each SQP
+                                  iteration); NaN where a tick lacks k
 final_qpos/qvel     (nq,)/(nv,)   MuJoCo state where the run stopped (at meta["t_end"])
 ==================  ============  ==========================================================
 
@@ -70,6 +72,7 @@ META_FILE = "meta.json"
 
 _TIMING = "timing."
 _PRED = "predicted."
+_STATS = "stats."
 
 
 class LogError(CfmpcError):
@@ -109,6 +112,7 @@ class RunLog:
     final_qvel: Array
     timing: dict[str, Array] = field(default_factory=dict)
     predicted: dict[str, Array] = field(default_factory=dict)
+    stats: dict[str, Array] = field(default_factory=dict)
 
     @property
     def n_ticks(self) -> int:
@@ -137,7 +141,7 @@ class RunLog:
 
 
 _ARRAY_FIELDS = tuple(
-    f.name for f in fields(RunLog) if f.name not in ("meta", "timing", "predicted")
+    f.name for f in fields(RunLog) if f.name not in ("meta", "timing", "predicted", "stats")
 )
 _TICK_FIELDS = tuple(n for n in _ARRAY_FIELDS if not n.startswith("final_"))
 
@@ -189,6 +193,7 @@ class LogRecorder:
         self._rows: dict[str, list[Any]] = {name: [] for name in _TICK_FIELDS}
         self._timing: list[dict[str, float]] = []
         self._predicted: list[dict[str, Any]] = []
+        self._stats: list[dict[str, Any]] = []
         self.final_qpos = np.full(nq_mj, np.nan)
         self.final_qvel = np.full(nv, np.nan)
 
@@ -241,6 +246,7 @@ class LogRecorder:
         self._predicted.append(
             {k: np.array(x, dtype=float) for k, x in (result.predicted or {}).items()}
         )
+        self._stats.append({k: np.array(x, dtype=float) for k, x in (result.stats or {}).items()})
 
     def build(self) -> RunLog:
         """The log so far (safe to call at any point, also with no ticks)."""
@@ -279,6 +285,7 @@ class LogRecorder:
             final_qvel=self.final_qvel.copy(),
             timing=_stack_dicts(self._timing),
             predicted=_stack_dicts(self._predicted),
+            stats=_stack_dicts(self._stats),
             **arrays,
         )
 
@@ -300,6 +307,7 @@ def save_log(log: RunLog, out_dir: str | Path) -> Path:
     payload: dict[str, Array] = {name: getattr(log, name) for name in _ARRAY_FIELDS}
     payload.update({_TIMING + k: v for k, v in log.timing.items()})
     payload.update({_PRED + k: v for k, v in log.predicted.items()})
+    payload.update({_STATS + k: v for k, v in log.stats.items()})
     payload["meta_json"] = np.array(meta_text)
     npz = out / LOG_FILE
     tmp = out / (LOG_FILE + ".tmp")
@@ -337,9 +345,11 @@ def load_log(path: str | Path) -> RunLog:
         raise LogError(f"{p}: missing arrays {missing}")
     timing = {k[len(_TIMING) :]: v for k, v in data.items() if k.startswith(_TIMING)}
     predicted = {k[len(_PRED) :]: v for k, v in data.items() if k.startswith(_PRED)}
+    stats = {k[len(_STATS) :]: v for k, v in data.items() if k.startswith(_STATS)}
     return RunLog(
         meta=meta,
         timing=timing,
         predicted=predicted,
+        stats=stats,
         **{name: data[name] for name in _ARRAY_FIELDS},
     )

@@ -38,7 +38,9 @@ class TickResult:
     cost: NLP cost (-); solve_s: wall time of the whole step (s); timing: named parts of
     solve_s (s); fallback: reason when a fallback was used, else None; predicted: predicted
     trajectories, e.g. "x_wb" (n_wb + 1, 36), "x_srb" (n_srb + 1, 18), "u_wb", "u_srb" (any
-    arrays; all are logged); contact_plan: planned contact now, (2,) bool (left, right).
+    arrays; all are logged); contact_plan: planned contact now, (2,) bool (left, right);
+    stats: solver statistics of fixed shape (e.g. "qp_iter": HPIPM iterations of each SQP
+    iteration, NaN where none ran), logged.
     """
 
     tau: NDArray[np.float64]
@@ -51,6 +53,7 @@ class TickResult:
     fallback: str | None = None
     predicted: dict[str, NDArray[np.float64]] = field(default_factory=dict)
     contact_plan: NDArray[np.bool_] = field(default_factory=_both_down)
+    stats: dict[str, NDArray[np.float64]] = field(default_factory=dict)
 
 
 @runtime_checkable

@@ -408,6 +408,31 @@ class Solver:
         if gu is not None:
             self._send("u", np.concatenate(gu))
 
+    def set_iterate(self, x: np.ndarray, u: np.ndarray | None = None) -> None:
+        """Set the iterate from concatenated arrays (the per-tick fast path of
+        :meth:`warm_start`): x of all stages, u of all stages or None (keep the solver's)."""
+        x = np.ascontiguousarray(x, dtype=float)
+        if x.size != self._x_buf.size or not np.all(np.isfinite(x)):
+            raise SolverError(f"problem '{self.problem.name}': iterate x needs "
+                              f"{self._x_buf.size} finite values, got {x.size}")
+        self._send("x", x)
+        if u is not None:
+            u = np.ascontiguousarray(u, dtype=float)
+            if u.size != self._u_buf.size or not np.all(np.isfinite(u)):
+                raise SolverError(f"problem '{self.problem.name}': iterate u needs "
+                                  f"{self._u_buf.size} finite values, got {u.size}")
+            self._send("u", u)
+        self._needs_guess = False
+
+    def reset_duals(self) -> None:
+        """Zero the multipliers and slacks (the next QP starts cold from its constraints)."""
+        self._lib.cfmpc_reset_duals(self._h())
+
+    @property
+    def last_u(self) -> np.ndarray:
+        """All stages' inputs of the last solve, concatenated (a view; read-only use)."""
+        return self._u_buf
+
     def shift(self) -> None:
         """Shift the current iterate one stage forward for the next MPC tick (module doc)."""
         h = self._h()

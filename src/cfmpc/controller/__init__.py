@@ -1,0 +1,11 @@
+"""The cascaded-fidelity MPC controller (:class:`Controller`) and its per-tick parts:
+stage parameters (:mod:`~cfmpc.controller.params`), references (:mod:`~cfmpc.controller.
+references`), term writing (:mod:`~cfmpc.controller.writer`)."""
+
+from cfmpc.controller.core import Controller, make_controller
+from cfmpc.controller.params import Linearization
+from cfmpc.controller.references import References, Tick, integrate_q, swing_xy_shape
+from cfmpc.controller.writer import TermWriter
+
+__all__ = ["Controller", "make_controller", "Linearization", "References", "Tick",
+           "TermWriter", "integrate_q", "swing_xy_shape"]

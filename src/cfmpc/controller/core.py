@@ -1,0 +1,257 @@
+"""The cascaded-fidelity MPC controller: state -> parameters / references -> solve -> torques.
+
+Each tick (one call of :meth:`Controller.step`):
+
+1. the measured Pinocchio state (q, v) becomes the linearization point q0 = q, v0 = v and the
+   initial state x0 = [dq = 0, v] (realtime mode: the state predicted for the time the torque
+   will arrive, see :meth:`Controller._predict`);
+2. the fixed dynamics terms of eq. (3) and the SRB terms of eq. (8) become the stage parameters
+   (:mod:`cfmpc.controller.params`);
+3. the gait sampled on the horizon's node times gives the tick's references
+   (:mod:`cfmpc.controller.references`), which every term writes into its rows
+   (:mod:`cfmpc.controller.writer`);
+4. the previous solution, re-expressed around the new q0, is the warm start;
+5. the SQP runs and the first torque is returned. A failed or non-finite solve falls back
+   (``controller.fallback``), counted and logged.
+
+Nodes of the horizon (acados stages): ``0 .. n_wb-1`` whole-body, ``n_wb`` transition, then
+SRB stages and the terminal node. Gait row of node j: j up to the transition, j - 1 after it
+(the transition node and the first SRB node share a time).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from cfmpc.config import Config
+from cfmpc.errors import SolverError
+from cfmpc.kinematics import SymbolicKinematics
+from cfmpc.lie import quat_xyzw_to_matrix, rechart_rotations
+from cfmpc.ocp.cascade import build_models, build_problem
+from cfmpc.robot import Robot
+from cfmpc.sim.types import TickResult
+from cfmpc.solver import Solver
+
+from cfmpc.controller.params import Linearization
+from cfmpc.controller.references import References, integrate_q
+from cfmpc.controller.writer import TermWriter
+
+__all__ = ["Controller", "make_controller"]
+
+SIDES = ("left", "right")
+#: Weight of the newest step time in the realtime delay estimate (ours).
+_DELAY_EMA = 0.2
+
+
+class Controller:
+    """The cascaded-fidelity MPC of the paper: one compiled problem serves every tick.
+
+    Fallback (``controller.fallback``): when the solve fails (acados status other than success
+    or max-iterations) or returns non-finite values, "previous_plan" plays the previous
+    successful plan's input for the current time (its whole-body stage that covers it),
+    "hold" repeats the last applied torque, "damping" applies -D_fb v on the joints, "abort"
+    raises SolverError. Each fallback is counted and reported in the tick result; after
+    ``max_consecutive_failures`` in a row the controller raises SolverError (the run stops
+    with its log kept).
+
+    Warm start: the previous solution, re-expressed around the new q0 (``cfmpc.lie.rechart``,
+    batched) without a time shift, is the initial guess of the next solve.
+
+    Realtime mode (``controller.realtime``): the torque of a tick acts only once its solve is
+    done, so the tick solves from the state predicted for that moment (t + the running mean of
+    the step time; :meth:`_predict`) instead of the measured one.
+    """
+
+    def __init__(self, robot: Robot, cfg: Config, *, cache_dir: str | None = None,
+                 kin: SymbolicKinematics | None = None) -> None:
+        self.robot, self.cfg = robot, cfg
+        self.kin = kin or SymbolicKinematics.from_robot(robot)
+        self.models = build_models(robot, cfg, self.kin)
+        self.problem = build_problem(self.models)
+        values = self.kin.evaluate(robot.q_stand, np.zeros(robot.nv))
+        nominal = np.concatenate([values[f"sole_position_body_{s}"][:2] for s in SIDES])
+        self.references = References(robot, cfg, self.models.n_wb, self.models.dt_wb,
+                                     self.models.geometry.fz_max, nominal)
+        self.linearization = Linearization(robot)
+        self.writer = TermWriter(self.problem, self.models)
+        self.solver = Solver(self.problem, cfg.solver, cache_dir=cache_dir)
+        self.data = self.solver.data
+        self.rate_hz = cfg.controller.rate_hz
+        self.n_wb, self.n_srb = self.models.n_wb, self.models.n_srb
+        self._sole_body = self.kin.function(["sole_position_body"], name="sole_body")
+        self.fallbacks = 0
+        nv, nj = robot.nv, robot.nj
+        # where each stage's base position / rotation and joint coordinates sit in the
+        # concatenated x (WB layout: [dq_base, dq_joints, v]; SRB: [dq_base, v_base, p_l, p_r])
+        offs = np.cumsum([0] + [st.nx for st in self.problem.stages])
+        self._x_split = offs[1:-1]
+        self._x_pos = np.array([o + np.arange(3) for o in offs[:-1]])
+        self._x_rot = self._x_pos + 3
+        self._x_joints = np.array([o + 6 + np.arange(nj) for o, st in
+                                   zip(offs[:-1], self.problem.stages, strict=False)
+                                   if st.nx == 2 * nv]).reshape(-1, nj)
+        self._x0 = np.zeros(2 * nv)
+        self.reset(0.0, robot.q_stand, np.zeros(nv))
+
+    # ------------------------------------------------------------------ helpers
+    def _initial_guess(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A standing guess at (q, v): WB states [0, v], SRB states with the feet where they
+        are, zero inputs (concatenated x, u)."""
+        x_wb = np.concatenate([np.zeros(self.robot.nv), v])
+        out = self._sole_body(dq=np.zeros(self.robot.nv), v=v, q0=q)
+        feet = [np.asarray(out[f"sole_position_body_{s}"]).ravel() for s in SIDES]
+        x_srb = np.concatenate([np.zeros(6), v[:6], *feet])
+        xs = [x_wb if st.nx == x_wb.size else x_srb for st in self.problem.stages]
+        return np.concatenate(xs), np.zeros(sum(st.nu for st in self.problem.stages))
+
+    def _recharted_guess(self, q: np.ndarray) -> np.ndarray:
+        """The previous plan's states re-expressed around q (cfmpc.lie.rechart, batched over
+        the stages), concatenated."""
+        assert self._plan is not None
+        _, q_old, _, _ = self._plan
+        x = self._plan_x.copy()
+        R_old, R_new = quat_xyzw_to_matrix(q_old[3:7]), quat_xyzw_to_matrix(q[3:7])
+        pos, rot = self._x_pos, self._x_rot
+        x[pos] = (x[pos] @ R_old.T + (q_old[:3] - q[:3])) @ R_new
+        x[rot] = rechart_rotations(q_old[3:7], q[3:7], x[rot])
+        x[self._x_joints] += q_old[7:] - q[7:]
+        return x
+
+    def _update_delay(self, step_s: float) -> None:
+        """Realtime mode: the expected delay of the next torque, the running mean of the step
+        time (EMA, weight _DELAY_EMA) rounded up to the simulation step and capped at two
+        control periods (the loop applies a torque after ceil(step / timestep) steps)."""
+        ema = step_s if self._step_ema is None else (
+            (1.0 - _DELAY_EMA) * self._step_ema + _DELAY_EMA * step_s)
+        self._step_ema = ema
+        ts = self.cfg.sim.timestep
+        self._delay = min(math.ceil(ema / ts - 1e-9) * ts, 2.0 * self.cfg.controller.period)
+
+    def _plan_stage(self, t: float) -> int:
+        """The WB stage of the previous plan that covers time t (s)."""
+        t_plan = self._plan[0]
+        return int(np.clip(np.floor((t - t_plan) / self.models.dt_wb + 1e-9), 0, self.n_wb - 1))
+
+    def _predict(self, t: float, q: np.ndarray, v: np.ndarray, delay: float
+                 ) -> tuple[float, np.ndarray, np.ndarray]:
+        """Delay compensation (realtime mode, ours): the state at t + delay, when the torque of
+        this tick will start to act, predicted from the measured one with the WB model of eq.
+        (3) at (q, v) under the torque now applied and the previous plan's contact wrenches
+        for that time, one forward-Euler step (eq. 2)."""
+        nj = self.robot.nj
+        us = self._plan[3]
+        a = self.linearization.wb_acceleration(q, v, self._last_tau,
+                                               us[self._plan_stage(t)][nj:nj + 12])
+        q1 = integrate_q(q, quat_xyzw_to_matrix(q[3:7]), delay * v)
+        return t + delay, q1, v + delay * a
+
+    def _fallback_tau(self, t: float, v: np.ndarray) -> np.ndarray:
+        policy = self.cfg.controller.fallback
+        if policy == "previous_plan" and self._plan is not None:
+            return self._plan[3][self._plan_stage(t)][: self.robot.nj].copy()
+        if policy == "damping":
+            return -self.robot.damping[6:] * v[6:]
+        return self._last_tau.copy()
+
+    # ------------------------------------------------------------------ interface
+    def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Forget the previous plan, the failure count and the delay estimate; the next solve
+        starts from a standing guess at (q, v) with the solver's duals reset."""
+        self._plan: tuple[float, np.ndarray, list[np.ndarray], list[np.ndarray]] | None = None
+        self._plan_x = np.zeros(0)
+        self._solved = False
+        self._step_ema: float | None = None
+        self._delay = 0.0
+        self.failures = 0
+        self._last_tau = np.zeros(self.robot.nj)
+        self.solver.reset_duals()
+
+    def step(self, t: float, q: np.ndarray, v: np.ndarray) -> TickResult:
+        """One control tick at time t (s) from the measured Pinocchio state: a TickResult."""
+        t_start = time.perf_counter()
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise SolverError("controller: the measured state contains NaN or inf")
+        t_meas = t
+        if self._delay > 0.0 and self._plan is not None:
+            t, q, v = self._predict(t, q, v, self._delay)
+        lin = self.linearization
+        wb_par = lin.wb_params(q, v)
+        srb_par = lin.srb_params(q) if self.n_srb else None
+        t_lin = time.perf_counter()
+        tick = self.references.tick(t, q, v, lin.jc)
+        self.writer.write(self.data, tick, wb_par, srb_par)
+        self._x0[self.robot.nv:] = v
+        self.solver.set_x0(self._x0)
+        if self._plan is None:
+            self.solver.set_iterate(*self._initial_guess(q, v))
+        else:
+            # the solver's iterate u is the last solution's (sent again after a failed solve)
+            self.solver.set_iterate(self._recharted_guess(q),
+                                    None if self._solved else np.concatenate(self._plan[3]))
+        t_prep = time.perf_counter()
+        try:
+            res = self.solver.solve()
+        except SolverError as exc:
+            res = None
+            error = str(exc)
+        t_solve = time.perf_counter()
+        ok = res is not None and res.status in (0, 2) and bool(
+            np.all(np.isfinite(self.solver.last_u)))
+        self._solved = ok
+        fallback = None
+        if ok:
+            tau = np.asarray(res.u[0][: self.robot.nj], dtype=float).copy()
+            self._plan_x = np.concatenate(res.x)
+            self._plan = (t, q.copy(), np.split(self._plan_x, self._x_split),
+                          [u.copy() for u in res.u])
+            self.failures = 0
+        else:
+            self.failures += 1
+            self.fallbacks += 1
+            if res is None:
+                fallback = f"solver error: {error}"
+            else:
+                fallback = f"status {res.status}" if res.status not in (0, 2) else "non-finite"
+            if self.cfg.controller.fallback == "abort":
+                raise SolverError(f"controller: solve failed at t = {t:.3f} s ({fallback})")
+            if self.failures > self.cfg.controller.max_consecutive_failures:
+                raise SolverError(
+                    f"controller: {self.failures} consecutive failed solves (last: {fallback})")
+            tau = self._fallback_tau(t_meas, v)
+        tau = np.clip(tau, self.robot.tau_min, self.robot.tau_max)
+        self._last_tau = tau
+        t_end = time.perf_counter()
+        if self.cfg.controller.realtime:
+            self._update_delay(t_end - t_start)
+        timing = ({f"solver_{k}": val for k, val in dataclasses.asdict(res.timing).items()}
+                  if res is not None else {})
+        timing.update(lin_terms=t_lin - t_start, prepare=t_prep - t_start,
+                      solve_call=t_solve - t_prep, finish=t_end - t_solve)
+        predicted = {}
+        if res is not None:
+            nwb = self.n_wb
+            predicted = {"x_wb": np.stack(res.x[: nwb + 1]), "u_wb": np.stack(res.u[:nwb])}
+            if self.n_srb:
+                predicted["x_srb"] = np.stack(res.x[nwb + 1:])
+                predicted["u_srb"] = np.stack(res.u[nwb + 1: -1])
+        qp_iter = np.full(self.cfg.solver.max_iter, np.nan)
+        if res is not None:
+            qp_iter[: res.iterations.shape[0]] = res.iterations[:, 5]
+        return TickResult(
+            tau=tau, ok=ok, status=int(res.status) if res is not None else -1,
+            sqp_iter=int(res.sqp_iter) if res is not None else 0,
+            cost=float(res.cost) if res is not None else math.nan, solve_s=t_end - t_start,
+            timing=timing, fallback=fallback, predicted=predicted,
+            contact_plan=tick.contact[0].copy(), stats={"qp_iter": qp_iter},
+        )
+
+
+def make_controller(robot: Robot, cfg: Config) -> Controller:
+    """The controller `cfmpc walk` and the experiments use."""
+    return Controller(robot, cfg)

@@ -1,0 +1,134 @@
+"""Term objects: one named cost residual or constraint, with everything that depends on it.
+
+A :class:`CostSpec` holds a residual's name, its config weights (names, defaults, allowed
+lengths, units), whether it uses the input, its CasADi residual and its per-tick reference (and
+per-node weight) writers. A :class:`ConstraintSpec` holds a constraint's name, its CasADi
+expression, default bounds, softening and its per-tick bound writer; its solver form (box,
+linear, nonlinear) follows from the expression (:func:`cfmpc.ocp.model.detect_kind`). The
+config tables, the stage models and the controller's per-tick writing are all derived from
+these objects, so a term is written in one place.
+
+Builders receive a :class:`Build` (the model being built and the robot data); writers receive a
+tick object (the controller's per-tick quantities, duck-typed) and the rows (horizon nodes) of
+the phase they write, and return arrays of shape (rows, size).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = ["JOINTS", "WeightSpec", "CostSpec", "ConstraintSpec", "Build", "expand_weight",
+           "term_table"]
+
+#: Marker in WeightSpec.sizes: 1 (broadcast) or one value per joint.
+JOINTS = "joints"
+
+
+@dataclass(frozen=True)
+class WeightSpec:
+    """One config weight entry ``cost.<phase>.<key>`` (diagonal weights, ``enabled``).
+
+    default: Table I values; sizes: allowed lengths (ints, or :data:`JOINTS` for 1 or n_j);
+    doc: what it weighs, with units.
+    """
+
+    key: str
+    default: tuple[float, ...]
+    sizes: tuple[int | str, ...]
+    doc: str
+
+
+@dataclass(frozen=True)
+class Build:
+    """What builders see: the stage model and the data of the robot and configuration.
+
+    model: the StageModel being built; robot, kin: the robot and its symbolic kinematics;
+    constraints: the ConstraintsConfig; geometry: the contact geometry; extra: phase-specific
+    symbols (e.g. "dq", "v", "R0").
+    """
+
+    model: Any
+    robot: Any
+    kin: Any
+    constraints: Any
+    geometry: Any
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, key: str) -> Any:
+        return self.extra[key]
+
+
+Writer = Callable[[Any, slice], np.ndarray]
+
+
+@dataclass(frozen=True)
+class CostSpec:
+    """A named least-squares residual of one phase.
+
+    weights: its config entries (usually one, named like the term); per_foot: the weights
+    apply to each foot's half of the residual; inputs: the residual uses u (left out of the
+    transition / terminal nodes); residual(build) -> SX; reference(tick, rows) -> (rows, size)
+    or None for 0; node_weight(tick, rows, weights) -> (rows, size) per-node weights or None
+    (the config weights on every node), weights being {key: expanded vector}.
+    """
+
+    name: str
+    weights: tuple[WeightSpec, ...]
+    residual: Callable[[Build], Any]
+    inputs: bool = False
+    per_foot: bool = False
+    reference: Writer | None = None
+    node_weight: Callable[[Any, slice, Mapping[str, np.ndarray]], np.ndarray] | None = None
+
+
+@dataclass(frozen=True)
+class ConstraintSpec:
+    """A named constraint block of one phase: ``lower <= expr <= upper``.
+
+    expr(build) -> SX; bounds(build) -> (lower, upper) defaults (+-inf open a side);
+    slack(constraints config) -> SlackSpec-like (l1, l2) or None for a hard constraint;
+    enabled(constraints config) -> bool; inputs: the block uses u (left out of transition /
+    terminal nodes); bounds_writer(tick, rows) -> ((rows, size), (rows, size)) per tick or
+    None (defaults kept). State-only blocks are inactive at the fixed first node.
+    """
+
+    name: str
+    expr: Callable[[Build], Any]
+    bounds: Callable[[Build], tuple[Any, Any]]
+    doc: str
+    inputs: bool = False
+    slack: Callable[[Any], Any] | None = None
+    enabled: Callable[[Any], bool] | None = None
+    bounds_writer: Callable[[Any, slice], tuple[np.ndarray, np.ndarray]] | None = None
+
+
+def expand_weight(values: Any, spec: WeightSpec, block: int, per_foot: bool, nj: int,
+                  where: str) -> np.ndarray:
+    """The diagonal of a term's W from its config values: a length-1 entry broadcasts over the
+    block (one foot's part when per_foot), then the block is repeated per foot."""
+    w = np.asarray(values, dtype=float).reshape(-1)
+    allowed = {nj if s == JOINTS else s for s in spec.sizes} | ({1} if JOINTS in spec.sizes
+                                                               else set())
+    if w.size not in allowed:
+        sizes = " or ".join(str(s) for s in sorted(allowed))
+        raise ValueError(f"{where}.weight: has {w.size} entries, expected {sizes}")
+    if w.size == 1 and block != 1:
+        w = np.full(block, w[0])
+    if w.size != block:
+        raise ValueError(f"{where}.weight: has {w.size} entries, the residual needs {block}")
+    return np.tile(w, 2) if per_foot else w
+
+
+def term_table(costs: tuple[CostSpec, ...]) -> dict[str, WeightSpec]:
+    """The weight entries of a phase's cost terms by config key (checked unique)."""
+    out: dict[str, WeightSpec] = {}
+    for c in costs:
+        for w in c.weights:
+            if w.key in out:
+                raise ValueError(f"cost weight '{w.key}' is declared twice")
+            out[w.key] = w
+    return out

@@ -1,0 +1,69 @@
+"""The controller: fallbacks, bad states, reset; a closed-loop walk."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cfmpc.config import load_config
+from cfmpc.controller import Controller
+from cfmpc.errors import SolverError
+from cfmpc.robot import load_robot
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("heron")
+
+
+@pytest.fixture(scope="module")
+def controller(robot):
+    return Controller(robot, load_config())
+
+
+def test_nan_state_is_refused(controller, robot):
+    q = robot.q_stand.copy()
+    q[2] = np.nan
+    with pytest.raises(SolverError, match="NaN"):
+        controller.step(0.0, q, np.zeros(robot.nv))
+
+
+def test_failed_solve_falls_back_to_the_previous_plan(robot):
+    cfg = load_config().replace_dotted({"controller.max_consecutive_failures": 2})
+    ctl = Controller(robot, cfg)
+    q, v = robot.q_stand.copy(), np.zeros(robot.nv)
+    good = ctl.step(0.0, q, v)
+    assert good.ok and good.fallback is None
+    plan_u = [u.copy() for u in ctl._plan[3]]
+    real_solve = ctl.solver.solve
+
+    def failing():
+        return dataclasses.replace(real_solve(), status=4)
+
+    ctl.solver.solve = failing
+    try:
+        bad = ctl.step(0.03, q, v)  # 30 ms after the plan: its WB stage 1 (dt_wb = 20 ms)
+        assert not bad.ok and bad.fallback == "status 4"
+        expected = np.clip(plan_u[1][: robot.nj], robot.tau_min, robot.tau_max)
+        np.testing.assert_allclose(bad.tau, expected)
+        ctl.step(0.04, q, v)
+        with pytest.raises(SolverError, match="consecutive"):
+            ctl.step(0.05, q, v)
+    finally:
+        ctl.solver.solve = real_solve
+    assert ctl.fallbacks == 3
+
+
+def test_walks_two_seconds(robot, tmp_path):
+    """Closed loop in MuJoCo with the paper's settings: stays up and moves forward."""
+    from cfmpc.experiments.metrics import summarize
+    from cfmpc.sim.loop import simulate
+
+    cfg = load_config().replace_dotted({"sim.duration": 2.0})
+    log = simulate(robot, Controller(robot, cfg), cfg, out_dir=tmp_path)
+    s = summarize(log, cfg)
+    assert not s["fell"], s["reason"]
+    assert s["duration_s"] == pytest.approx(2.0)
+    assert s["distance_m"] > 0.3  # 0.3 m/s after 0.1 s of double support
+    assert np.all(np.abs(log.q[:, 2] - robot.q_stand[2]) < 0.10)
+    assert s["fallbacks"] == 0

@@ -1,0 +1,131 @@
+"""The per-tick references: base approach, differential IK, swing and SRB foot profiles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from cfmpc.controller import integrate_q, swing_xy_shape
+from cfmpc.controller import references as refs_mod
+from cfmpc.lie import quat_xyzw_to_matrix
+
+from conftest import make_parts
+
+
+def _random_state(robot, rng):
+    q = robot.q_stand.copy()
+    q[7:] += rng.uniform(-0.2, 0.2, robot.nj)
+    quat = pin.Quaternion(pin.exp3(rng.uniform(-0.3, 0.3, 3)))
+    q[3:7] = quat.coeffs()
+    return q, rng.normal(size=robot.nv)
+
+
+def test_base_references_approach_the_targets_consistently(parts):
+    """Height / roll / pitch references decay to the target with matching velocities, and
+    are exactly the targets (zero velocity) at the target."""
+    robot, tb = parts.robot, parts.references
+    tau = refs_mod.APPROACH_TIME
+    assert tau is not None and tau > 0
+    q = robot.q_stand.copy()
+    q[2] += 0.02
+    q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0.03, -0.05, 0.2)).coeffs()
+    ref = tb.sampler.sample(1.0)
+    pose, vel = tb.base_refs(q, quat_xyzw_to_matrix(q[3:7]), ref)
+    tk = ref.t - ref.t[0]
+    target = ref.base_height[0]
+    np.testing.assert_allclose(pose[:, 2], (target - q[2]) * (1.0 - np.exp(-tk / tau)),
+                               atol=1e-12)
+    R0 = pin.Quaternion(*q[[6, 3, 4, 5]]).matrix()  # Quaternion(w, x, y, z)
+    vz_world = (vel[:, :3] @ R0.T)[:, 2]
+    np.testing.assert_allclose(vz_world, (target - q[2]) / tau * np.exp(-tk / tau), atol=1e-12)
+    # the reference rotation: yaw kept (plus the commanded yaw rate), tilt decaying
+    for k in (0, 3, len(tk) - 1):
+        R_ref = R0 @ pin.exp3(pose[k, 3:6])
+        r, p, y = pin.rpy.matrixToRpy(R_ref)
+        d = np.exp(-tk[k] / tau)
+        assert (r, p) == pytest.approx((0.03 * d, -0.05 * d), abs=1e-9)
+        assert y == pytest.approx(0.2 + ref.base_yaw[k], abs=1e-9)
+    # planar velocity: the command, rotated into the base frame
+    vx_world = (vel[:, :3] @ R0.T)[:, :2]
+    cmd = ref.base_vel[:, :2] @ np.array([[np.cos(0.2), np.sin(0.2)],
+                                          [-np.sin(0.2), np.cos(0.2)]])
+    np.testing.assert_allclose(vx_world, cmd, atol=1e-12)
+    # at the target: no correction
+    q = robot.q_stand.copy()
+    q[2] = target
+    pose, vel = tb.base_refs(q, quat_xyzw_to_matrix(q[3:7]), ref)
+    np.testing.assert_allclose(pose[:, 2:5], 0.0, atol=1e-12)
+    np.testing.assert_allclose(vel[:, 2:5], 0.0, atol=1e-12)
+
+
+def test_joint_velocity_reference_realises_the_base_and_foot_references(parts):
+    """J_c(q0) [v_base_ref; v_joint_ref] = 0 for a standing sole and = the swing reference
+    (no rotation) for a swinging one."""
+    robot, m = parts.robot, parts.models
+    rng = np.random.default_rng(4)
+    for t in (0.05, 0.2, 0.37, 0.62):  # double support, left swing, left approach, right swing
+        q, v = _random_state(robot, rng)
+        tick, data = parts.tick(t, q, v)
+        y = m.wb.y_layout
+        terms = robot.whole_body_terms(q, v)
+        pdata = robot.pin_model.createData()
+        pin.framesForwardKinematics(robot.pin_model, pdata, q)
+        yref = data.arrays["wb"]["yref"]
+        for k in range(m.n_wb):
+            vk = np.concatenate([yref[k, y.slice("base_vel")], yref[k, y.slice("joint_vel")]])
+            fv = yref[k, y.slice("foot_vel")].reshape(2, 3)
+            for i, s in enumerate(("left", "right")):
+                R = pdata.oMf[robot.sole_frame_ids[s]].rotation
+                want = np.zeros(6) if tick.contact[k, i] else np.r_[R.T @ fv[i], 0, 0, 0]
+                np.testing.assert_allclose(terms.J_contact[s] @ vk, want, atol=1e-9)
+
+
+def test_swing_xy_profile_keeps_the_step_and_lands_softly():
+    s = np.linspace(0.0, 1.0, 100001)
+    f = swing_xy_shape(s)
+    assert np.trapezoid(f, s) == pytest.approx(1.0, abs=1e-9)
+    assert f[0] == pytest.approx(0.0) and f[-1] == pytest.approx(0.0)
+    assert f.max() == pytest.approx(1.25)
+
+
+def test_srb_foot_reference_is_below_the_hip_at_mid_stance(parts, heron, heron_kin):
+    """Stance: from +v T_st/2 ahead of the nominal point at touchdown back to -v T_st/2 at
+    lift-off at the commanded speed; standing (v = 0): the nominal point."""
+    cfg, tb, n_wb = parts.cfg, parts.references, parts.models.n_wb
+    vx, half = cfg.target.vx, 0.5 * cfg.gait.stance_time
+    nominal = tb._foot_nominal_xy
+    # left touches down at 0.4 s and lifts off at 0.9 s; sample its stance
+    for t_node, expected in ((0.4, half), (0.65, 0.0), (0.9 - 1e-6, -half)):
+        ref = tb.sampler.sample(t_node - tb.sampler.horizon.node_times()[n_wb])
+        p = tb.foot_pos_ref(ref, slice(n_wb, n_wb + 1))
+        assert ref.contact[n_wb, 0]
+        assert p[0, 0] == pytest.approx(nominal[0] + vx * expected, abs=1e-6)
+        assert p[0, 1] == pytest.approx(nominal[1], abs=1e-12)
+    standing = make_parts(heron, cfg.replace_dotted({"gait.kind": "stand", "target.vx": 0.0}),
+                          heron_kin)
+    tbs = standing.references
+    ref = tbs.sampler.sample(0.3)
+    p = tbs.foot_pos_ref(ref, slice(n_wb, n_wb + standing.models.n_srb + 1))
+    np.testing.assert_allclose(p, np.broadcast_to(nominal, p.shape))
+
+
+def test_fast_local_maps_match_the_reference_implementations():
+    from cfmpc.kinematics import integrate
+    from cfmpc.lie import rechart, rechart_rotations
+
+    rng = np.random.default_rng(5)
+    for scale in (0.0, 1e-9, 1e-3, 1.0, 2.5):
+        q0 = np.concatenate([rng.normal(size=3), rng.normal(size=4), rng.normal(size=12)])
+        q0[3:7] /= np.linalg.norm(q0[3:7])
+        q1 = q0.copy()
+        q1[3:7] = rng.normal(size=4)
+        q1[3:7] /= np.linalg.norm(q1[3:7])
+        dq = rng.normal(size=18)
+        dq[3:6] *= scale
+        np.testing.assert_allclose(integrate_q(q0, quat_xyzw_to_matrix(q0[3:7]), dq),
+                                   integrate(q0, dq), atol=1e-14)
+        th = rng.normal(size=(12, 6))
+        th[:, 3:] *= scale
+        np.testing.assert_allclose(rechart_rotations(q0[3:7], q1[3:7], th[:, 3:]),
+                                   rechart(q0[:7], q1[:7], th)[:, 3:], atol=1e-10)

@@ -1,0 +1,81 @@
+"""The per-tick term writing: the contact schedule, approach weights, held support surfaces."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cfmpc.kinematics import integrate
+
+
+def _rows(data, group, field, kind_layout, block):
+    return data.arrays[group][field][:, kind_layout.slice(block)]
+
+
+def test_node_data_follow_the_contact_schedule(parts):
+    robot, m = parts.robot, parts.models
+    t = 0.25  # left foot in swing (lift-off 0.1 s, touchdown 0.4 s), right foot standing
+    tick, data = parts.tick(t, robot.q_stand, np.zeros(robot.nv))
+    c = tick.contact
+    n_wb = m.n_wb
+    assert not c[0, 0] and c[0, 1]
+    g = m.wb.g_layout
+    lo, up = _rows(data, "wb", "lg", g, "no_slip"), _rows(data, "wb", "ug", g, "no_slip")
+    for k in range(1, n_wb):
+        # stance: zero sole twist; swing: inactive (both sides open)
+        assert np.all(lo[k, 6:] == 0) and np.all(up[k, 6:] == 0)
+        if not c[k, 0]:
+            assert np.all(np.isneginf(lo[k, :6])) and np.all(np.isposinf(up[k, :6]))
+    # node 0 is fixed by x0: its state-only rows are inactive
+    assert np.all(np.isinf(lo[0])) and np.all(np.isinf(up[0]))
+    # the swing foot cannot push: f_z <= c f_max (transition node: no input)
+    fz = _rows(data, "wb", "ubu", m.wb.kind_layout("box_u"), "fz")
+    np.testing.assert_array_equal(fz[:, 0], np.where(c[:n_wb, 0], m.geometry.fz_max, 0))
+    # foot-velocity weights: swing / approach / stance (0)
+    fv = m.wb.y_layout.slice("foot_vel")
+    w = m.weights["wb"]
+    for k in range(n_wb):
+        expected = (w["foot_vel_approach"][:3] if tick.approach[k, 0]
+                    else w["foot_vel_swing"][:3] if not c[k, 0] else np.zeros(3))
+        np.testing.assert_array_equal(data.arrays["wb"]["w"][k, fv][:3], expected)
+    # swing height reference = the arc
+    h = m.wb.y_layout.slice("foot_height")
+    np.testing.assert_allclose(data.arrays["wb"]["yref"][:, h.start], tick.gait.foot_height[
+        :n_wb, 0])
+    # the SRB stance rows pin the standing foot: zero foot velocity
+    sg = m.srb.g_layout
+    srb_lo = _rows(data, "srb", "lg", sg, "no_slip")
+    stance = c[n_wb:n_wb + m.n_srb, 1]
+    np.testing.assert_array_equal(srb_lo[stance, 3:], 0.0)
+
+
+def test_approach_rows_get_the_approach_weight(parts):
+    robot = parts.robot
+    tick, data = parts.tick(0.37, robot.q_stand, np.zeros(robot.nv))  # touchdown at 0.4 s
+    assert tick.approach[:, 0].any()
+    fv = parts.models.wb.y_layout.slice("foot_vel")
+    k = int(np.flatnonzero(tick.approach[:, 0])[0])
+    np.testing.assert_array_equal(data.arrays["wb"]["w"][k, fv][:3],
+                                  parts.models.weights["wb"]["foot_vel_approach"][:3])
+
+
+def test_stance_feet_hold_the_surface_of_node_one(parts):
+    """x0 fixes node 1 (dq1 = dt v0): stance rows hold the sole pose there, not at q0."""
+    robot, m, kin = parts.robot, parts.models, parts.kin
+    rng = np.random.default_rng(3)
+    q, v = robot.q_stand.copy(), 0.05 * rng.normal(size=robot.nv)
+    t = 0.25  # left foot in swing, right foot standing until its lift-off at 0.5 s
+    tick, data = parts.tick(t, q, v)
+    q1 = integrate(q, m.dt_wb * v)
+    vals = kin.evaluate(q1, np.zeros(robot.nv))
+    h = m.wb.h_layout
+    fh, ff = h.slice("foot_height").start + 1, h.slice("foot_flat").start + 2
+    expected_h = np.clip(vals["foot_height_right"], -0.01, 0.0)
+    lh, uh = data.arrays["wb"]["lh"], data.arrays["wb"]["uh"]
+    for k in range(1, m.n_wb):
+        assert tick.contact[k, 1]
+        assert lh[k, fh] == uh[k, fh] == pytest.approx(expected_h, abs=1e-12)
+        np.testing.assert_allclose(lh[k, ff:ff + 2],
+                                   [vals["foot_roll_right"], vals["foot_pitch_right"]],
+                                   atol=1e-12)
+    assert np.isinf(lh[0, fh]) and np.isinf(uh[0, fh])  # node 0: free
