@@ -44,10 +44,12 @@ class SolverOptions:
     hpipm_mode: HPIPM preset; it resets QP tolerances, so qp_tol_* are applied after it.
     qp_cond_n: horizon of the partially condensed QP; 0 = N (the number of shooting intervals).
     warm_start: start each solve from the previous solution (False: from the initial guess).
-    qp_warm_start: HPIPM warm start 0 = cold, 1 = primal, 2 = primal and dual. Default 1: on
-        the synthetic paper-size benchmark 2 cut HPIPM iterations from ~7.6 to ~3.2 per QP, but
-        on the walking controller 2 makes the first solve (duals still 0) and every solve after
-        a QP failure fail again (HPIPM min-step), so the default walk stopped after 0.4 s.
+    qp_warm_start: HPIPM warm start 0 = cold, 1 = primal, 2 = primal and dual. With 2, the
+        glue starts from the primal only (1) after a reset or a failed QP, and solves a QP that
+        fails from its dual warm start (HPIPM min-step) again from the primal one.
+    first_qp_warm_start: the first QP of a solve uses at most this warm start (its duals are the
+        previous solve's, whose constraints moved with the new state; measured on the walk:
+        qp_warm_start 2 with 1 here needs half the HPIPM iterations of 1 everywhere).
     warm_start_first_qp: warm start also the first QP of a solve (from the previous solution).
     levenberg_marquardt: fixed LM term (used when adaptive_lm is False), scaled by Ts per stage.
     adaptive_lm, adaptive_lm_mu0, adaptive_lm_mu_min, adaptive_lm_lam, adaptive_lm_obj_scalar:
@@ -85,6 +87,7 @@ class SolverOptions:
     qp_cond_n: int = 0
     warm_start: bool = True
     qp_warm_start: int = 1
+    first_qp_warm_start: int = 1
     warm_start_first_qp: bool = True
     levenberg_marquardt: float = 0.0
     adaptive_lm: bool = True
@@ -173,10 +176,11 @@ class SolverOptions:
             raise ValueError(f"SolverOptions.max_iter: must be in 1..1000, got {self.max_iter}")
         if self.qp_cond_n < 0:
             raise ValueError(f"SolverOptions.qp_cond_n: must be >= 0 (0 = N), got {self.qp_cond_n}")
-        if self.qp_warm_start not in (0, 1, 2):
-            raise ValueError(
-                f"SolverOptions.qp_warm_start: must be 0, 1 or 2, got {self.qp_warm_start}"
-            )
+        for name in ("qp_warm_start", "first_qp_warm_start"):
+            if getattr(self, name) not in (0, 1, 2):
+                raise ValueError(
+                    f"SolverOptions.{name}: must be 0, 1 or 2, got {getattr(self, name)}"
+                )
         if not 1 <= self.qp_iter_max <= 10000:
             raise ValueError(
                 f"SolverOptions.qp_iter_max: must be in 1..10000, got {self.qp_iter_max}"

@@ -208,6 +208,7 @@ class Solver:
             "hpipm_mode": _HPIPM[o.hpipm_mode],
             "qp_cond_n": min(o.qp_cond_n, p.N),
             "qp_warm_start": o.qp_warm_start,
+            "first_qp_warm_start": o.first_qp_warm_start,
             "warm_start_first_qp": int(o.warm_start_first_qp),
             "adaptive_lm": int(o.adaptive_lm),
             "regularize": int(o.regularization == "PROJECT"),

@@ -24,6 +24,7 @@
     X(hpipm_mode)          /* 0 BALANCE, 1 SPEED, 2 ROBUST, 3 SPEED_ABS */                     \
     X(qp_cond_n)                                                                               \
     X(qp_warm_start)       /* 0, 1, 2 */                                                       \
+    X(first_qp_warm_start) /* at most this for the first QP of a solve */                     \
     X(warm_start_first_qp)                                                                     \
     X(adaptive_lm)                                                                             \
     X(regularize)          /* 0 none, 1 acados PROJECT, 2 cfmpc block projection (driven) */  \

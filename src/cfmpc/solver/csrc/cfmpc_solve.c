@@ -8,10 +8,14 @@
  *    (fixed or adaptive) Levenberg-Marquardt term, projects the Hessian blocks (cfmpc
  *    projection), sets the adaptive QP tolerances, then runs the feedback (QP + full step).
  *
- * QP warm start: with qp_warm_start = 2 HPIPM starts from the previous QP's duals and slacks.
- * After creation, a dual reset or a failed QP those are not a valid interior point, so the
- * next QP is warm-started from the primal only (1): HPIPM then initialises every slack and
- * dual strictly positive from the constraints (its own initialisation); 2 resumes after it.
+ * QP warm start: with qp_warm_start = 2 HPIPM starts from the previous QP's duals and slacks
+ * (each clipped to >= 0.1 by HPIPM). After creation, a dual reset or a failed QP those are no
+ * valid interior point, so the next QP is warm-started from the primal only (1): HPIPM then
+ * initialises every slack and dual strictly positive from the constraints (its own
+ * initialisation); 2 resumes after it. A QP that fails from a dual warm start (min-step) is
+ * solved again at once from the primal warm start (driven mode). The first QP of a solve
+ * uses at most first_qp_warm_start: its duals come from the previous solve's last QP, whose
+ * constraints have moved with the new state and linearization point.
  */
 #define _GNU_SOURCE
 #include <math.h>
@@ -78,6 +82,7 @@ static int qp_warm_start_now(const cfmpc_solver *s, int k)
     int ws = s->iopt[IO_qp_warm_start];
     if (k == 0 && !s->iopt[IO_warm_start_first_qp]) return 0;
     if (ws == 2 && !s->duals_valid) return 1;
+    if (k == 0 && s->iopt[IO_first_qp_warm_start] < ws) return s->iopt[IO_first_qp_warm_start];
     return ws;
 }
 
@@ -169,12 +174,24 @@ static int solve_driven(cfmpc_solver *s, double *st)
         ocp_nlp_solver_opts_set(s->config, s->opts, "rti_phase", &phase);
         int fb = ocp_nlp_solve(s->solver, s->in, s->out);
         add_stats_times(s, st, false, true);
-        int qp_iter = 0;
+        int qp_iter = 0, qp_iter_sum = 0;
         ocp_nlp_get(s->config, s->solver, "qp_status", &qp_status);
         ocp_nlp_get(s->config, s->solver, "qp_iter", &qp_iter);
-        qp_total += qp_iter;
+        qp_iter_sum += qp_iter;
+        if (fb == ACADOS_QP_FAILURE && ws == 2) {
+            /* the warm-start duals / slacks were no valid start (HPIPM min-step): the same QP
+             * again from the primal warm start (a failed QP leaves the iterate as it was) */
+            ws = 1;
+            ocp_nlp_solver_opts_set(s->config, s->opts, "qp_warm_start", &ws);
+            fb = ocp_nlp_solve(s->solver, s->in, s->out);
+            add_stats_times(s, st, false, true);
+            ocp_nlp_get(s->config, s->solver, "qp_status", &qp_status);
+            ocp_nlp_get(s->config, s->solver, "qp_iter", &qp_iter);
+            qp_iter_sum += qp_iter;
+        }
+        qp_total += qp_iter_sum;
         row[IC_qp_status] = qp_status;
-        row[IC_qp_iter] = qp_iter;
+        row[IC_qp_iter] = qp_iter_sum; /* with a retry: both solves */
         row[IC_lm] = lm;
         row[IC_qp_tol] = qp_tol;
         row[IC_qp_warm_start] = ws;
