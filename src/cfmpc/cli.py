@@ -17,6 +17,7 @@ __all__ = [
     "main",
     "build_parser",
     "cmd_check_robot",
+    "cmd_robots",
     "cmd_walk",
     "WALK_OVERRIDES",
     "cmd_sweep",
@@ -49,8 +50,9 @@ def _add_check_robot(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "robot",
         nargs="?",
-        default="heron",
-        help="bundled robot name or robot folder path (with a '/'); default: heron",
+        default=None,
+        help="bundled robot name or robot folder path (with a '/'); default: sim.robot of the "
+        "default config",
     )
     p.add_argument("--samples", type=_positive_int, default=20, help="random states (default: 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
@@ -75,6 +77,10 @@ def cmd_check_robot(args: argparse.Namespace) -> int:
     """`cfmpc check-robot [ROBOT]`: figures and model agreement; exit 0 / 1 (mismatch) / 2."""
     prog = "cfmpc check-robot"
     try:
+        if args.robot is None:
+            from cfmpc.config import default_robot
+
+            args.robot = default_robot()
         return _check_robot(args.robot, args.samples, args.seed)
     except CfmpcError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
@@ -148,6 +154,42 @@ def _check_robot(name: str, samples: int, seed: int) -> int:
             ok &= err <= _TOL
     print("result: " + ("OK" if ok else "FAIL"))
     return 0 if ok else 1
+
+
+# ---------------------------------------------------------------------------------------------
+# robots
+
+
+def _add_robots(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "robots",
+        help="list the installed robots: name, DoF, mass, height",
+        description="Load every robot shipped with cfmpc and print its name, joints (DoF), "
+        "mass (kg), standing height and base height (m), and folder. Exit 2 if one is "
+        "malformed.",
+    )
+    p.set_defaults(func=cmd_robots)
+
+
+def cmd_robots(args: argparse.Namespace) -> int:
+    """`cfmpc robots`: one line per bundled robot; exit 0, or 2 with one line for a bad one."""
+    from cfmpc.robot import bundled_robots, load_robot, robots_dir
+    from cfmpc.robot.check import robot_figures
+
+    try:
+        names = bundled_robots()
+        print(f"robots in {robots_dir()}:")
+        print(f"  {'name':<10} {'DoF':>4} {'nv':>4} {'mass kg':>8} {'height m':>9} {'base m':>7}")
+        for name in names:
+            robot = load_robot(name)
+            fig = robot_figures(robot)
+            print(
+                f"  {name:<10} {robot.nj:>4} {robot.nv:>4} {fig.mass:>8.2f} "
+                f"{fig.height:>9.3f} {fig.base_height:>7.3f}"
+            )
+    except CfmpcError as exc:
+        return _one_line_error("cfmpc robots", exc)
+    return 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -232,11 +274,9 @@ def cmd_walk(args: argparse.Namespace) -> int:
 
     flags = {k: v for k, v in vars(args).items() if k != "func"}
     try:
-        cfg = load_config(args.config)
         overrides = {key: flags[dest] for dest, key in WALK_OVERRIDES.items()}
         overrides = {k: v for k, v in overrides.items() if v is not None}
-        if overrides:
-            cfg = cfg.replace_dotted(overrides, "command line")
+        cfg = load_config(args.config, overrides, overrides_source="command line")
         pushes = [Push.parse(p) for p in args.push]
         robot = load_robot(cfg.sim.robot)
         factory = load_controller_factory()
@@ -429,6 +469,7 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--variants", nargs="+", default=None,
                    help="subset of: cascade wb_only_same_n wb_only_same_T")
     p.add_argument("--sqp-iters", type=_positive_int, default=None, help="solver.max_iter")
+    p.add_argument("--robot", default=None, help="robot name or folder [sim.robot]")
     p.add_argument("--json", default=None, help="write the report as JSON here")
     p.set_defaults(func=cmd_bench)
 
@@ -440,9 +481,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from cfmpc.robot import load_robot
 
     try:
-        cfg = load_config(args.config)
+        overrides: dict[str, object] = {}
         if args.sqp_iters is not None:
-            cfg = cfg.replace_dotted({"solver.max_iter": args.sqp_iters}, "command line")
+            overrides["solver.max_iter"] = args.sqp_iters
+        if args.robot is not None:
+            overrides["sim.robot"] = args.robot
+        cfg = load_config(args.config, overrides, overrides_source="command line")
         robot = load_robot(cfg.sim.robot)
         states = (bench.load_states(args.log) if args.log is not None
                   else bench.record_states(robot, cfg, args.record_duration))
@@ -460,6 +504,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     _add_check_robot,
+    _add_robots,
     _add_walk,
     _add_sweep,
     _add_plot,

@@ -37,7 +37,9 @@ from typing import Any, ClassVar, Literal, TypeVar, Union, get_args, get_origin
 
 import numpy as np
 
-from cfmpc.errors import ConfigError
+from cfmpc.errors import ConfigError, RobotError
+from cfmpc.resources import CONFIGS, data_dir
+from cfmpc.robot.description import TOML_NAME, parse_description, resolve_robot_folder
 from cfmpc.solver.options import SolverOptions
 
 __all__ = [
@@ -65,13 +67,16 @@ __all__ = [
     "to_dict",
     "to_toml",
     "config_hash",
+    "default_robot",
+    "robot_overrides",
 ]
 
 T = TypeVar("T")
 
-#: Folder of the bundled configuration files (``<repo>/configs``), found from the package path.
-CONFIG_DIR: Path = Path(__file__).resolve().parents[2] / "configs"
-#: The default configuration: the paper's setup.
+#: Folder of the bundled configuration files (``configs/`` of the repository, ``cfmpc/configs``
+#: when installed), found with importlib.resources.
+CONFIG_DIR: Path = data_dir(CONFIGS)
+#: The default configuration: the paper's setup. Its ``sim.robot`` is the default robot.
 DEFAULT_CONFIG: Path = CONFIG_DIR / "paper.toml"
 
 _NO_OVERRIDES: Mapping[str, object] = types.MappingProxyType({})
@@ -553,12 +558,25 @@ class ControllerConfig(_Section):
         return 1.0 / self.rate_hz
 
 
+@cache
+def default_robot() -> str:
+    """The default robot: ``sim.robot`` of :data:`DEFAULT_CONFIG` (no robot is named in code)."""
+    try:
+        with open(DEFAULT_CONFIG, "rb") as fh:
+            name = tomllib.load(fh).get("sim", {}).get("robot")
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"{DEFAULT_CONFIG}: cannot read the default robot: {exc}") from exc
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"{DEFAULT_CONFIG}: sim.robot: missing (it names the default robot)")
+    return name
+
+
 @dataclasses.dataclass(frozen=True, slots=True)
 class SimConfig(_Section):
     """MuJoCo simulation of one run."""
 
-    robot: str = "heron"
-    """Name of the robot folder under robots/."""
+    robot: str = dataclasses.field(default_factory=default_robot)
+    """Bundled robot name or robot folder path; default: the one named by DEFAULT_CONFIG."""
     timestep: float = 0.001
     """Physics step (s)."""
     duration: float = 5.0
@@ -886,13 +904,44 @@ def parse_overrides(items: Iterable[str], where: str = "command line") -> dict[s
     return out
 
 
-def load_config(
-    path: str | Path | None = None, overrides: Mapping[str, object] = _NO_OVERRIDES
-) -> Config:
-    """Load a :class:`Config` from a TOML file (default: ``configs/paper.toml``), then overrides.
+def robot_overrides(robot: str) -> tuple[str, Mapping[str, object]]:
+    """The ``[config]`` table of robot ``robot``'s robot.toml and its source name for errors.
 
-    ``path`` may also be a bare name found in :data:`CONFIG_DIR` (``"paper"``). Keys missing
-    from the file take the dataclass defaults (which equal paper.toml).
+    ``robot`` is a bundled robot name or a folder, as ``sim.robot``. A folder without a
+    robot.toml gives no overrides (loading the robot reports it); a malformed robot.toml raises
+    :class:`~cfmpc.errors.RobotError`.
+    """
+    folder = resolve_robot_folder(robot)
+    if not (folder / TOML_NAME).is_file():
+        return "", _NO_OVERRIDES
+    desc = parse_description(folder)
+    return f"{desc.toml_path} [config]", desc.config
+
+
+def _robot_name(cfg: Config, overrides: Mapping[str, object]) -> str:
+    name = overrides.get("sim.robot")
+    sim = overrides.get("sim")
+    if name is None and isinstance(sim, Mapping):
+        name = sim.get("robot")
+    return name if isinstance(name, str) and name else cfg.sim.robot
+
+
+def load_config(
+    path: str | Path | None = None,
+    overrides: Mapping[str, object] = _NO_OVERRIDES,
+    *,
+    robot_tuning: bool = True,
+    overrides_source: str | None = None,
+) -> Config:
+    """Load a :class:`Config`: built-in defaults < config file < robot tuning < ``overrides``.
+
+    ``path`` (default ``configs/paper.toml``) may also be a bare name found in
+    :data:`CONFIG_DIR` (``"paper"``); keys missing from the file take the dataclass defaults
+    (which equal paper.toml). The robot is ``overrides["sim.robot"]`` if given, else the file's
+    ``sim.robot``; its robot.toml ``[config]`` table (values that scale with the robot: gait
+    timing, swing height, base height, reachability boxes...) is applied next unless
+    ``robot_tuning`` is false, then ``overrides`` (the command line), which win over both.
+    Errors name the file and dotted key (``overrides_source`` names the overrides).
     """
     if path is None:
         file = DEFAULT_CONFIG
@@ -910,8 +959,16 @@ def load_config(
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{file}: invalid TOML: {exc}") from exc
     cfg = from_mapping(Config, data, str(file))
+    if robot_tuning:
+        robot = _robot_name(cfg, overrides)
+        try:
+            where, tuned = robot_overrides(robot)
+        except RobotError as exc:
+            raise ConfigError(f"sim.robot = {robot!r}: {exc}") from exc
+        if tuned:
+            cfg = replace_dotted(cfg, tuned, where)
     if overrides:
-        cfg = replace_dotted(cfg, overrides, f"{file} (overrides)")
+        cfg = replace_dotted(cfg, overrides, overrides_source or f"{file} (overrides)")
     return cfg
 
 

@@ -1,6 +1,6 @@
 """Robot models: one MJCF file feeding MuJoCo and Pinocchio, plus a small robot.toml.
 
-    robot = load_robot("heron")
+    robot = load_robot(bundled_robots()[0])   # a bundled robot by name, or a folder path
     wb = robot.whole_body_terms(robot.q_stand, np.zeros(robot.nv))   # M, n, B, J_contact
     srb = robot.srb_terms(robot.q_stand)                              # mass, CoM, inertia, g
 
@@ -20,7 +20,14 @@ from cfmpc.robot.conventions import (
 )
 from cfmpc.robot.description import SIDES, RobotDescription, SideDescription, parse_description
 from cfmpc.robot.dynamics import SrbTerms, WholeBodyTerms
-from cfmpc.robot.model import FLOOR_NAME, Robot, load_robot, resolve_robot_folder, robots_dir
+from cfmpc.robot.model import (
+    FLOOR_NAME,
+    Robot,
+    bundled_robots,
+    load_robot,
+    resolve_robot_folder,
+    robots_dir,
+)
 
 __all__ = [
     "FLOOR_NAME",
@@ -31,6 +38,7 @@ __all__ = [
     "SrbTerms",
     "StateError",
     "WholeBodyTerms",
+    "bundled_robots",
     "load_robot",
     "mj_to_pin_a",
     "mj_to_pin_q",

@@ -18,7 +18,12 @@ things and adds what MJCF has no field for (joint velocity limits). Example::
     corners = ["left_sole_fl", "left_sole_fr", "left_sole_rr", "left_sole_rl"]  # sites
     hip = "left_hip"                # site or body: hip centre for the foot-hip distance
 
-Every key is required; unknown keys are errors. Errors are `RobotError("<file>: <item>: ...")`.
+    [config.gait]                   # optional: run-configuration values tuned for this robot
+    swing_height = 0.05             # (any config section; see cfmpc.config.load_config)
+
+Every key but `config` is required; unknown keys are errors. `config` is kept as a plain table
+here and checked key by key by the config loader, which applies it above the config file and
+below the command line. Errors are `RobotError("<file>: <item>: ...")`.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from types import MappingProxyType
 from typing import Any
 
 from cfmpc.errors import RobotError
+from cfmpc.resources import ROBOTS, data_dir
 
 __all__ = [
     "SIDES",
@@ -39,8 +45,11 @@ __all__ = [
     "XML_NAME",
     "RobotDescription",
     "SideDescription",
+    "bundled_robots",
     "parse_description",
+    "resolve_robot_folder",
     "robot_error",
+    "robots_dir",
 ]
 
 SIDES: tuple[str, str] = ("left", "right")
@@ -48,8 +57,40 @@ TOML_NAME = "robot.toml"
 XML_NAME = "robot.xml"
 
 _TOP_KEYS = ("base", "nominal_posture", "joints", "joint_max_velocity", "sides")
+_OPTIONAL_KEYS = ("config",)
 _SIDE_KEYS = ("foot", "foot_geom", "sole", "corners", "hip")
 _N_CORNERS = 4
+
+
+def robots_dir() -> Path:
+    """The bundled robots folder (`robots/` of the repository, `cfmpc/robots` when installed)."""
+    return data_dir(ROBOTS)
+
+
+def bundled_robots() -> tuple[str, ...]:
+    """Names of the bundled robots (folders of `robots_dir()` holding a robot.toml), sorted."""
+    return tuple(
+        sorted(p.name for p in robots_dir().iterdir() if (p / "robot.toml").is_file())
+    )
+
+
+def resolve_robot_folder(name_or_path: str | Path) -> Path:
+    """A folder from a bundled robot name or a path.
+
+    A plain string name without a path separator (a bundled robot's name) means
+    `robots_dir() / name`; anything else (a `Path`, or a string with "/") is a robot folder,
+    or a file inside one.
+    """
+    if (
+        isinstance(name_or_path, str)
+        and "/" not in name_or_path
+        and name_or_path not in (".", "..")
+    ):
+        return robots_dir() / name_or_path
+    p = Path(name_or_path)
+    if p.is_file():
+        return p.parent
+    return p
 
 
 def robot_error(path: Path | str, item: str, problem: str) -> RobotError:
@@ -81,13 +122,29 @@ class RobotDescription:
     joints: tuple[str, ...]
     joint_max_velocity: tuple[float, ...]  # rad/s, in `joints` order
     sides: Mapping[str, SideDescription]
+    config: Mapping[str, Any]  # the optional [config] table (run-config overrides), as read
 
 
-def _check_keys(path: Path, where: str, table: Mapping[str, Any], keys: tuple[str, ...]) -> None:
+def _frozen(value: Any) -> Any:
+    if isinstance(value, dict):
+        return MappingProxyType({k: _frozen(v) for k, v in value.items()})
+    if isinstance(value, list):
+        return tuple(_frozen(v) for v in value)
+    return value
+
+
+def _check_keys(
+    path: Path,
+    where: str,
+    table: Mapping[str, Any],
+    keys: tuple[str, ...],
+    optional: tuple[str, ...] = (),
+) -> None:
     for key in table:
-        if key not in keys:
+        if key not in keys and key not in optional:
             item = f"{where}.{key}" if where else key
-            raise robot_error(path, item, f"unknown key (expected one of: {', '.join(keys)})")
+            known = ", ".join(keys + optional)
+            raise robot_error(path, item, f"unknown key (expected one of: {known})")
     for key in keys:
         if key not in table:
             item = f"{where}.{key}" if where else key
@@ -138,7 +195,10 @@ def parse_description(folder: Path | str) -> RobotDescription:
     except OSError as exc:
         raise robot_error(toml_path, "read", str(exc)) from None
 
-    _check_keys(toml_path, "", raw, _TOP_KEYS)
+    _check_keys(toml_path, "", raw, _TOP_KEYS, _OPTIONAL_KEYS)
+    config = _table(toml_path, "config", raw.get("config", {}))
+    if isinstance(config.get("sim"), dict) and "robot" in config["sim"]:
+        raise robot_error(toml_path, "config.sim.robot", "a robot cannot name another robot")
     base = _name(toml_path, "base", raw["base"])
     posture = _name(toml_path, "nominal_posture", raw["nominal_posture"])
     joints = _names(toml_path, "joints", raw["joints"])
@@ -180,4 +240,5 @@ def parse_description(folder: Path | str) -> RobotDescription:
         joints=joints,
         joint_max_velocity=tuple(vmax),
         sides=MappingProxyType(sides),
+        config=_frozen(config),
     )

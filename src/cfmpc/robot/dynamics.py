@@ -89,9 +89,10 @@ def whole_body_terms(
     """M(q0) (crba with armature, full symmetric), n(q0, v0) (nle), B, 6D sole Jacobians.
 
     `frame`: "local" (sole frame; default) or "local_world_aligned". Reuses the robot's one
-    `pinocchio.Data`; allocates only the outputs. Measured on heron (pin 4.1, one core of the
-    2-core dev machine, called from Python): 13 us per call, of which crba 1.5 us, nle 1.8 us,
-    joint Jacobians 0.7 us, two frame Jacobians 0.7 us; the rest is Python overhead.
+    `pinocchio.Data`; allocates only the outputs. Measured on the 22 kg bundled 12-joint robot
+    (pin 4.1, one core of the 2-core dev machine, called from Python): 13 us per call, of which
+    crba 1.5 us, nle 1.8 us, joint Jacobians 0.7 us, two frame Jacobians 0.7 us; the rest is
+    Python overhead.
     """
     q = _check_q(robot, q0, "whole_body_terms")
     v = _check_state(robot, v0, robot.nv, "whole_body_terms", "v0")
@@ -115,7 +116,7 @@ def srb_terms(robot: Robot, q0: ArrayLike) -> SrbTerms:
 
     Read from the composite rigid-body inertia of the free-flyer subtree (`data.Ycrb[1]` after
     crba, LOCAL convention), which Pinocchio expresses in the base frame. Reuses the robot's
-    `pinocchio.Data`. Measured on heron as above: 9 us per call (crba 1.5 us).
+    `pinocchio.Data`. Measured on that robot as above: 9 us per call (crba 1.5 us).
     """
     q = _check_q(robot, q0, "srb_terms")
     model, data = robot.pin_model, robot._data

@@ -20,43 +20,29 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-import cfmpc
 from cfmpc.robot import dynamics as _dyn
 from cfmpc.robot.conventions import mj_to_pin_q
 from cfmpc.robot.description import (
     SIDES,
     RobotDescription,
+    bundled_robots,
     parse_description,
+    resolve_robot_folder,
     robot_error,
+    robots_dir,
 )
 
-__all__ = ["FLOOR_NAME", "Robot", "load_robot", "robots_dir", "resolve_robot_folder"]
+__all__ = [
+    "FLOOR_NAME",
+    "Robot",
+    "bundled_robots",
+    "load_robot",
+    "robots_dir",
+    "resolve_robot_folder",
+]
 
 FLOOR_NAME = "floor"
 _TOL = 1e-9
-
-
-def robots_dir() -> Path:
-    """The bundled robots folder, `<repo>/robots` (src layout)."""
-    return Path(cfmpc.__file__).resolve().parents[2] / "robots"
-
-
-def resolve_robot_folder(name_or_path: str | Path) -> Path:
-    """A folder from a bundled robot name or a path.
-
-    A plain string name without a path separator ("heron") means `robots_dir() / name`;
-    anything else (a `Path`, or a string with "/") is a robot folder, or a file inside one.
-    """
-    if (
-        isinstance(name_or_path, str)
-        and "/" not in name_or_path
-        and name_or_path not in (".", "..")
-    ):
-        return robots_dir() / name_or_path
-    p = Path(name_or_path)
-    if p.is_file():
-        return p.parent
-    return p
 
 
 def _ro(a: ArrayLike) -> NDArray[np.float64]:
@@ -438,7 +424,7 @@ def _frame_id(
 
 
 def load_robot(name_or_path: str | Path) -> Robot:
-    """Load a bundled robot by name ("heron") or a robot folder (robot.toml + robot.xml).
+    """Load a bundled robot by name (see `bundled_robots()`) or a robot folder (robot.toml + xml).
 
     Validates robot.toml against robot.xml, builds `mujoco.MjModel` (with floor) and
     `pinocchio.Model`, and checks they agree on joints, mass and the nominal posture.
