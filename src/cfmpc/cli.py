@@ -18,6 +18,7 @@ __all__ = [
     "build_parser",
     "cmd_check_robot",
     "cmd_robots",
+    "cmd_import_urdf",
     "cmd_walk",
     "WALK_OVERRIDES",
     "cmd_sweep",
@@ -189,6 +190,85 @@ def cmd_robots(args: argparse.Namespace) -> int:
             )
     except CfmpcError as exc:
         return _one_line_error("cfmpc robots", exc)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# import-urdf
+
+
+def _add_import_urdf(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "import-urdf",
+        help="turn a URDF biped into a cfmpc robot folder (robot.xml, robot.toml, SOURCE.md)",
+        description="Lock every joint but the legs at its nominal value (merging the inertia of "
+        "what they carry into the parent), write an MJCF with explicit inertials, a free-joint "
+        "base, torque motors from the URDF effort, primitive collision geometry, box feet with "
+        "sole and corner sites and a solved standing keyframe, and a robot.toml. Exit 0, or 2 "
+        "with one line naming the file and item at fault. Patterns are shell-style.",
+    )
+    p.add_argument("urdf", help="URDF file, or DIST::FILE: a file of an installed distribution")
+    p.add_argument("--out", required=True, metavar="DIR", help="robot folder to write")
+    p.add_argument("--keep", nargs="+", default=[], metavar="JOINT",
+                   help="joints (patterns) to keep: the 12 leg joints; all others are locked")
+    p.add_argument("--lock", nargs="+", default=[], metavar="JOINT",
+                   help="joints (patterns) to lock (when --keep is not given)")
+    p.add_argument("--knee-bend", type=float, default=0.6,
+                   help="mean knee angle of the standing keyframe (rad, default 0.6)")
+    p.add_argument("--foot-thickness", type=float, default=0.02,
+                   help="height of the foot boxes (m, default 0.02)")
+    p.add_argument("--armature", type=float, default=0.0,
+                   help="rotor inertia of every kept joint (kg m^2, default 0)")
+    p.add_argument("--damping", type=float, default=None,
+                   help="joint damping (N m s/rad; default: the URDF's <dynamics damping>)")
+    p.add_argument("--package-dir", action="append", default=[], metavar="NAME=DIR",
+                   help="folder of a package:// name (default: a parent folder of that name)")
+    p.add_argument("--note", default="", help="extra provenance note for SOURCE.md (markdown)")
+    p.set_defaults(func=cmd_import_urdf)
+
+
+def cmd_import_urdf(args: argparse.Namespace) -> int:
+    """`cfmpc import-urdf URDF --out DIR [...]`: exit 0, or 2 with one line for bad input."""
+    import shlex
+    from pathlib import Path
+
+    from cfmpc.robot.urdf_import import ImportOptions, import_urdf, resolve_urdf
+
+    prog = "cfmpc import-urdf"
+    try:
+        packages = []
+        for item in args.package_dir:
+            pkg, sep, folder = item.partition("=")
+            if not sep or not pkg:
+                raise CfmpcError(f"--package-dir: expected NAME=DIR, got {item!r}")
+            packages.append((pkg, Path(folder)))
+        command = "cfmpc " + " ".join(shlex.quote(a) for a in args.argv)
+        urdf, provenance = resolve_urdf(args.urdf)
+        if args.note:
+            provenance += "\n- Note: " + args.note
+        opts = ImportOptions(
+            urdf=urdf,
+            out=Path(args.out),
+            keep=tuple(args.keep),
+            lock=tuple(args.lock),
+            knee_bend=args.knee_bend,
+            foot_thickness=args.foot_thickness,
+            armature=args.armature,
+            damping=args.damping,
+            package_dirs=tuple(packages),
+            source=provenance,
+            command=command,
+        )
+        report = import_urdf(opts)
+    except CfmpcError as exc:
+        return _one_line_error(prog, exc)
+    length, width = report.foot_size
+    print(
+        f"{prog}: wrote {report.folder}: {len(report.joints)} joints, {len(report.locked)} "
+        f"locked, {report.mass:.3f} kg, standing base height {report.base_height:.4f} m, feet "
+        f"{length:.3f} x {width:.3f} m"
+    )
+    print(f"  check it with: cfmpc check-robot {report.folder}")
     return 0
 
 
@@ -505,6 +585,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     _add_check_robot,
     _add_robots,
+    _add_import_urdf,
     _add_walk,
     _add_sweep,
     _add_plot,
@@ -527,6 +608,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of `cfmpc`; returns the process exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
