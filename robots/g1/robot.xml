@@ -46,19 +46,19 @@
       <body name="left_hip_pitch_link" pos="0 0.064452 -0.1027">
         <inertial pos="0.002741 0.047791 -0.02606" mass="1.35" fullinertia="0.001811 0.0014193 0.0012812 3.68e-05 -3.44e-05 0.000171"/>
         <joint name="left_hip_pitch_joint" axis="0 1 0" range="-2.5307 2.8798" actuatorfrcrange="-88 88" armature="0.01" damping="0"/>
-        <geom name="left_hip_pitch_link_0" type="box" size="0.041278362274 0.049405407073 0.058582339436" pos="-0.001037668437 0.049405407248 -0.021461416036" class="left_leg"/>
+        <geom name="left_hip_pitch_link_0" type="box" size="0.040889414027 0.038397952827 0.055102668703" pos="-0.001426616684 0.038397953002 -0.017981745303" class="left_leg"/>
         <body name="left_hip_roll_link" pos="0 0.052 -0.030465" quat="0.996178684974 0 -0.087338580264 0">
           <inertial pos="0.029812 -0.001045 -0.087934" mass="1.52" fullinertia="0.0023773 0.0024123 0.0016595 -3.8e-06 -0.0003908 1.84e-05"/>
           <joint name="left_hip_roll_joint" axis="1 0 0" range="-0.5236 2.9671" actuatorfrcrange="-139 139" armature="0.01" damping="0"/>
-          <geom name="left_hip_roll_link_0" type="box" size="0.053239623085 0.048945374787 0.085304426029" pos="0.026920771226 -0.000171173364 -0.038819653913" class="left_leg"/>
+          <geom name="left_hip_roll_link_0" type="box" size="0.053239623085 0.048945374787 0.085304422304" pos="0.026920771226 -0.000171173364 -0.038819650188" class="left_leg"/>
           <body name="left_hip_yaw_link" pos="0.025001 0 -0.12412">
             <inertial pos="-0.057709 -0.010981 -0.15078" mass="1.702" fullinertia="0.0057774 0.0076124 0.003149 -0.0005411 -0.0023948 -0.0007072"/>
             <joint name="left_hip_yaw_joint" axis="0 0 1" range="-2.7576 2.7576" actuatorfrcrange="-88 88" armature="0.01" damping="0"/>
-            <geom name="left_hip_yaw_link_0" type="box" size="0.08981699869 0.044341320172 0.11311539616" pos="-0.037432316691 -0.001041961834 -0.11311538909" class="left_leg"/>
+            <geom name="left_hip_yaw_link_0" type="box" size="0.087647505105 0.044341320172 0.098965260941" pos="-0.035262823105 -0.001041961834 -0.098965253871" class="left_leg"/>
             <body name="left_knee_link" pos="-0.078273 0.0021489 -0.17734" quat="0.996178684974 0 0.087338580264 0">
               <inertial pos="0.005457 0.003964 -0.12074" mass="1.932" fullinertia="0.011329 0.011277 0.0015168 4.82e-05 -4.49e-05 -0.0007146"/>
               <joint name="left_knee_joint" axis="0 1 0" range="-0.087267 2.8798" actuatorfrcrange="-139 139" armature="0.01" damping="0"/>
-              <geom name="left_knee_link_0" type="box" size="0.051908105612 0.035849556327 0.177561011165" pos="0.012011513114 -3.6861748e-05 -0.137511733919" class="left_leg"/>
+              <geom name="left_knee_link_0" type="box" size="0.051908105612 0.035849556327 0.170013483614" pos="0.012011513114 -3.6861748e-05 -0.129964206368" class="left_leg"/>
               <body name="left_ankle_pitch_link" pos="0 -9.4445e-05 -0.30001">
                 <inertial pos="-0.007269 0 0.011137" mass="0.074" fullinertia="8.4e-06 1.89e-05 1.26e-05 0 -2.9e-06 0"/>
                 <joint name="left_ankle_pitch_joint" axis="0 1 0" range="-0.87267 0.5236" actuatorfrcrange="-35 35" armature="0.01" damping="0"/>
@@ -81,19 +81,19 @@
       <body name="right_hip_pitch_link" pos="0 -0.064452 -0.1027">
         <inertial pos="0.002741 -0.047791 -0.02606" mass="1.35" fullinertia="0.001811 0.0014193 0.0012812 -3.68e-05 -3.44e-05 -0.000171"/>
         <joint name="right_hip_pitch_joint" axis="0 1 0" range="-2.5307 2.8798" actuatorfrcrange="-88 88" armature="0.01" damping="0"/>
-        <geom name="right_hip_pitch_link_0" type="box" size="0.041278362274 0.049405407073 0.058581920341" pos="-0.001037668437 -0.049405407248 -0.021461835131" class="right_leg"/>
+        <geom name="right_hip_pitch_link_0" type="box" size="0.040889414027 0.038397952827 0.055102249607" pos="-0.001426616684 -0.038397953002 -0.017982164398" class="right_leg"/>
         <body name="right_hip_roll_link" pos="0 -0.052 -0.030465" quat="0.996178684974 0 -0.087338580264 0">
           <inertial pos="0.029812 0.001045 -0.087934" mass="1.52" fullinertia="0.0023773 0.0024123 0.0016595 3.8e-06 -0.0003908 -1.84e-05"/>
           <joint name="right_hip_roll_joint" axis="1 0 0" range="-2.9671 0.5236" actuatorfrcrange="-139 139" armature="0.01" damping="0"/>
-          <geom name="right_hip_roll_link_0" type="box" size="0.053239623085 0.048945374787 0.085304426029" pos="0.026920771226 0.000171173364 -0.038819653913" class="right_leg"/>
+          <geom name="right_hip_roll_link_0" type="box" size="0.053239623085 0.048945374787 0.085304422304" pos="0.026920771226 0.000171173364 -0.038819650188" class="right_leg"/>
           <body name="right_hip_yaw_link" pos="0.025001 0 -0.12412">
             <inertial pos="-0.057709 0.010981 -0.15078" mass="1.702" fullinertia="0.0057774 0.0076124 0.003149 0.0005411 -0.0023948 0.0007072"/>
             <joint name="right_hip_yaw_joint" axis="0 0 1" range="-2.7576 2.7576" actuatorfrcrange="-88 88" armature="0.01" damping="0"/>
-            <geom name="right_hip_yaw_link_0" type="box" size="0.08981699869 0.044341320172 0.11311539616" pos="-0.037432316691 0.001041961834 -0.11311538909" class="right_leg"/>
+            <geom name="right_hip_yaw_link_0" type="box" size="0.087647505105 0.044341320172 0.098965260941" pos="-0.035262823105 0.001041961834 -0.098965253871" class="right_leg"/>
             <body name="right_knee_link" pos="-0.078273 -0.0021489 -0.17734" quat="0.996178684974 0 0.087338580264 0">
               <inertial pos="0.005457 -0.003964 -0.12074" mass="1.932" fullinertia="0.011329 0.011277 0.0015168 -4.82e-05 4.49e-05 0.0007146"/>
               <joint name="right_knee_joint" axis="0 1 0" range="-0.087267 2.8798" actuatorfrcrange="-139 139" armature="0.01" damping="0"/>
-              <geom name="right_knee_link_0" type="box" size="0.051908105612 0.035847989842 0.177561011165" pos="0.012011513114 3.4822151e-05 -0.137511733919" class="right_leg"/>
+              <geom name="right_knee_link_0" type="box" size="0.051908105612 0.035847989842 0.169970434159" pos="0.012011513114 3.4822151e-05 -0.129921156913" class="right_leg"/>
               <body name="right_ankle_pitch_link" pos="0 9.4445e-05 -0.30001">
                 <inertial pos="-0.007269 0 0.011137" mass="0.074" fullinertia="8.4e-06 1.89e-05 1.26e-05 0 -2.9e-06 0"/>
                 <joint name="right_ankle_pitch_joint" axis="0 1 0" range="-0.87267 0.5236" actuatorfrcrange="-35 35" armature="0.01" damping="0"/>

@@ -20,7 +20,7 @@
     </default>
   </default>
   <worldbody>
-    <body name="base_link" pos="0 0 1.05468760895">
+    <body name="base_link" pos="0 0 1.054019262442">
       <freejoint name="root"/>
       <inertial pos="-0.031500099978 0.002049397986 0.097585384512" mass="55.122832" fullinertia="4.196058678803 2.533575807547 2.070630456866 0.001964093531 -0.055017716343 0.015906345709"/>
       <geom name="base_link_0" type="box" size="0.152811355889 0.227215126157 0.229088714346" pos="-0.060829229653 -9.343028e-06 0.240495869604"/>
@@ -63,8 +63,8 @@
       <geom name="base_link_37" type="box" size="0.052889544517 0.042998344637 0.046183119528" pos="0.007181062542 -0.252535105981 -0.332988350311" quat="-5e-12 0 0 1"/>
       <geom name="base_link_38" type="box" size="0.015593935736 0.03322559339 0.036782402312" pos="0.004937811933 -0.259597116085 -0.367607402122" quat="-5e-12 0 0 1"/>
       <geom name="base_link_39" type="box" size="0.015500226524 0.012405689806 0.030427612364" pos="0.004930006984 -0.235454595999 -0.39999847668" quat="1 0 0 5e-12"/>
-      <site name="left_hip" pos="-0.010239431805 0.085 -0.27105"/>
-      <site name="right_hip" pos="-0.010239431805 -0.085 -0.27105"/>
+      <site name="left_hip" pos="-0.010239431805 0.115 -0.27105"/>
+      <site name="right_hip" pos="-0.010239431805 -0.115 -0.27105"/>
       <body name="leg_left_1_link" pos="-0.02 0.085 -0.27105">
         <inertial pos="0.0232 -9e-05 0.04949" mass="1.88569" fullinertia="0.003848 0.005994 0.003222 3.2e-05 -0.000826 7.8e-05"/>
         <joint name="leg_left_1_joint" axis="0 0 1" range="-0.349065850399 1.57079632679" actuatorfrcrange="-100 100" armature="0.05" damping="0"/>
@@ -76,11 +76,11 @@
           <body name="leg_left_3_link" pos="0 0 0">
             <inertial pos="0.00658 0.06563 -0.17278" mass="6.82734" fullinertia="0.123906 0.108447 0.027812 -0.000412 -0.002059 0.016725"/>
             <joint name="leg_left_3_joint" axis="0 1 0" range="-2.095 0.7" actuatorfrcrange="-160 160" armature="0.05" damping="0"/>
-            <geom name="leg_left_3_link_0" type="box" size="0.06843148917 0.138780534267 0.250333372504" pos="0.00468351692 0.059706702828 -0.193153079599" class="left_leg"/>
+            <geom name="leg_left_3_link_0" type="box" size="0.06843148917 0.138780534267 0.218520719558" pos="0.00468351692 0.059706702828 -0.161340426654" class="left_leg"/>
             <body name="leg_left_4_link" pos="0 0 -0.38">
               <inertial pos="0.0152 0.02331 -0.12063" mass="3.63668" fullinertia="0.035315 0.029336 0.01174 2.9e-05 -0.000166 -0.001305"/>
               <joint name="leg_left_4_joint" axis="0 1 0" range="0 2.618" actuatorfrcrange="-300 300" armature="0.05" damping="0"/>
-              <geom name="leg_left_4_link_0" type="box" size="0.067117186263 0.117996707559 0.209068899974" pos="0.007341785356 0.046803295612 -0.149053359404" class="left_leg"/>
+              <geom name="leg_left_4_link_0" type="box" size="0.067117186263 0.117996707559 0.191706722602" pos="0.007341785356 0.046803295612 -0.131691182032" class="left_leg"/>
               <body name="leg_left_5_link" pos="0 0 -0.325">
                 <inertial pos="-0.01106 0.04708 0.05271" mass="1.24433" fullinertia="0.011487 0.009526 0.003908 -0.000686 -0.000526 0.002633"/>
                 <joint name="leg_left_5_joint" axis="0 1 0" range="-1.309 0.768" actuatorfrcrange="-160 160" armature="0.05" damping="0"/>
@@ -111,11 +111,11 @@
           <body name="leg_right_3_link" pos="0 0 0">
             <inertial pos="0.00658 -0.06563 -0.17278" mass="6.82734" fullinertia="0.123906 0.108447 0.027812 0.000412 -0.002059 -0.016725"/>
             <joint name="leg_right_3_joint" axis="0 1 0" range="-2.095 0.7" actuatorfrcrange="-160 160" armature="0.05" damping="0"/>
-            <geom name="leg_right_3_link_0" type="box" size="0.06843148917 0.138780534267 0.250333372504" pos="0.00468351692 -0.059706702828 -0.193153079599" class="right_leg"/>
+            <geom name="leg_right_3_link_0" type="box" size="0.06843148917 0.138780534267 0.218520719558" pos="0.00468351692 -0.059706702828 -0.161340426654" class="right_leg"/>
             <body name="leg_right_4_link" pos="0 0 -0.38">
               <inertial pos="0.0152 -0.02331 -0.12063" mass="3.63668" fullinertia="0.035315 0.029336 0.01174 -2.9e-05 -0.000166 0.001305"/>
               <joint name="leg_right_4_joint" axis="0 1 0" range="0 2.618" actuatorfrcrange="-300 300" armature="0.05" damping="0"/>
-              <geom name="leg_right_4_link_0" type="box" size="0.067117186263 0.117996707559 0.209068899974" pos="0.007341785356 -0.046803295612 -0.149053359404" class="right_leg"/>
+              <geom name="leg_right_4_link_0" type="box" size="0.067117186263 0.117996707559 0.191706722602" pos="0.007341785356 -0.046803295612 -0.131691182032" class="right_leg"/>
               <body name="leg_right_5_link" pos="0 0 -0.325">
                 <inertial pos="-0.01106 -0.04708 0.05271" mass="1.24433" fullinertia="0.011487 0.009526 0.003908 0.000686 -0.000526 -0.002633"/>
                 <joint name="leg_right_5_joint" axis="0 1 0" range="-1.309 0.768" actuatorfrcrange="-160 160" armature="0.05" damping="0"/>
@@ -152,6 +152,6 @@
     <motor name="leg_right_6_joint" joint="leg_right_6_joint" ctrlrange="-100 100"/>
   </actuator>
   <keyframe>
-    <key name="stand" qpos="0 0 1.05468760895 1 0 0 0 -0 -0 -0.290360399817 0.6 -0.309639600183 0 0 0 -0.290360399817 0.6 -0.309639600183 -0"/>
+    <key name="stand" qpos="0 0 1.054019262442 1 0 0 0 -0 0.044549064653 -0.290360399817 0.6 -0.309639600183 -0.044549064653 0 -0.044549064653 -0.290360399817 0.6 -0.309639600183 0.044549064653"/>
   </keyframe>
 </mujoco>

@@ -215,6 +215,8 @@ def _add_import_urdf(sub: argparse._SubParsersAction) -> None:
                    help="joints (patterns) to lock (when --keep is not given)")
     p.add_argument("--knee-bend", type=float, default=0.6,
                    help="mean knee angle of the standing keyframe (rad, default 0.6)")
+    p.add_argument("--foot-spread", type=float, default=0.0,
+                   help="standing soles this much further out than with straight legs (m)")
     p.add_argument("--foot-thickness", type=float, default=0.02,
                    help="height of the foot boxes (m, default 0.02)")
     p.add_argument("--armature", type=float, default=0.0,
@@ -252,6 +254,7 @@ def cmd_import_urdf(args: argparse.Namespace) -> int:
             keep=tuple(args.keep),
             lock=tuple(args.lock),
             knee_bend=args.knee_bend,
+            foot_spread=args.foot_spread,
             foot_thickness=args.foot_thickness,
             armature=args.armature,
             damping=args.damping,

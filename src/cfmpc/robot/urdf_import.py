@@ -14,12 +14,13 @@ What it does, in order (units: m, kg, rad, N m, s):
    axis, position limits, torque limits from the URDF effort (joint `actuatorfrcrange` and the
    `ctrlrange` of a gear-1 motor), the URDF damping (or `damping`) and `armature`.
 4. Collision geometry is primitive: each URDF box, sphere or cylinder is kept, each mesh becomes
-   the box of its vertices' extents (binary or ASCII STL). Each foot's collision geometry is
+   the box of its vertices' extents (binary or ASCII STL; on a leg, without the vertices beyond
+   the next joint, so a shank box ends at the ankle). Each foot's collision geometry is
    replaced by one box: its footprint is the rectangle around the lowest contact points, its
    bottom face the sole; the sole site sits at the centre, four corner sites at the corners.
    Legs collide with the floor and with the other leg; the base body with the floor only.
 5. The standing keyframe is solved for: base upright, both soles flat on z = 0 at the lateral
-   offset they have with straight legs, the knees bent by `knee_bend` on average, the CoM
+   offset they have with straight legs (plus `foot_spread` outwards), the knees bent by `knee_bend` on average, the CoM
    above the middle of the soles (Gauss-Newton on Pinocchio
    frame placements, to 1e-12). Hip sites are put on the base above the standing soles.
 6. robot.toml names the parts and carries the URDF velocity limits; SOURCE.md names the source
@@ -64,6 +65,7 @@ class ImportOptions:
     keep: tuple[str, ...] = ()  # joints kept (the 12 leg joints); others locked
     lock: tuple[str, ...] = ()  # joints locked (used when `keep` is empty)
     knee_bend: float = 0.6  # knee angle of the standing keyframe (rad)
+    foot_spread: float = 0.0  # soles this much further out than with straight legs (m)
     foot_thickness: float = 0.02  # height of the foot boxes (m)
     armature: float = 0.0  # rotor inertia added to every kept joint (kg m^2)
     damping: float | None = None  # joint damping (N m s/rad); None: the URDF's <dynamics>
@@ -266,8 +268,16 @@ class _Prim:
 
 
 def _primitives(
-    urdf: Path, link: str, elements: list[ET.Element], placement: pin.SE3, packages
+    urdf: Path,
+    link: str,
+    elements: list[ET.Element],
+    placement: pin.SE3,
+    packages: dict[str, Path],
+    segment: NDArray[np.float64] | None = None,
 ) -> list[_Prim]:
+    """Primitives of a link's <collision> elements in the body frame; a mesh becomes the box of
+    its vertices, leaving out those beyond the body's next joint along `segment` (the vector
+    from the body origin to that joint, body frame) so a limb box ends at the next joint."""
     out: list[_Prim] = []
     for i, col in enumerate(elements):
         item = f"link {link!r} collision #{i}"
@@ -289,6 +299,11 @@ def _primitives(
                 if file.suffix.lower() != ".stl":
                     raise ValueError(f"mesh {file.name}: only STL meshes are read")
                 verts = _stl_vertices(file) * _floats(shape.get("scale"), 3, 1.0)
+                if segment is not None and np.linalg.norm(segment) > 0.05:
+                    length = float(np.linalg.norm(segment))
+                    along = (verts @ pose.rotation.T + pose.translation) @ (segment / length)
+                    if np.count_nonzero(along <= length) >= 3:
+                        verts = verts[along <= length]
                 lo, hi = verts.min(axis=0), verts.max(axis=0)
                 centre = pin.SE3(np.eye(3), (lo + hi) / 2)
                 out.append(_Prim("box", np.maximum((hi - lo) / 2, 1e-3), pose * centre))
@@ -413,6 +428,7 @@ def _solve_stance(
     legs: dict[str, list[int]],
     soles: dict[str, pin.SE3],
     knee_bend: float,
+    spread: float,
 ) -> NDArray[np.float64]:
     """Pinocchio q with both soles flat on z = 0, knees at knee_bend, CoM over the soles."""
     data = model.createData()
@@ -420,7 +436,8 @@ def _solve_stance(
     pin.forwardKinematics(model, data, q0)
     y_target = {}
     for s in SIDES:
-        y_target[s] = float((data.oMi[legs[s][-1]] * soles[s]).translation[1])
+        y = float((data.oMi[legs[s][-1]] * soles[s]).translation[1])
+        y_target[s] = y + math.copysign(spread, y)
     knees = {s: _knee_index(path, model, legs[s]) for s in SIDES}
     sign = {}
     for s in SIDES:
@@ -550,14 +567,21 @@ def import_urdf(opts: ImportOptions) -> ImportReport:
     names = [model.names[j] for j in order]
     used = set(urdf.child_of_joint.values()) | set(urdf.child_of_joint) | {urdf.base}
 
-    # every URDF link's collision geometry, in the frame of the reduced body that carries it
+    # every URDF link's collision geometry, in the frame of the reduced body that carries it;
+    # leg bodies' mesh boxes end at the next leg joint
+    segment = {
+        j: np.asarray(model.jointPlacements[c].translation)
+        for s in SIDES
+        for j, c in zip(legs[s][:-1], legs[s][1:], strict=True)
+    }
     prims: dict[int, list[_Prim]] = {j: [] for j in range(1, model.njoints)}
     for link, elements in urdf.collisions.items():
         if not elements or not model.existFrame(link, pin.FrameType.BODY):
             continue
         frame = model.frames[model.getFrameId(link, pin.FrameType.BODY)]
-        prims[int(frame.parentJoint)].extend(
-            _primitives(path, link, elements, frame.placement, packages)
+        j = int(frame.parentJoint)
+        prims[j].extend(
+            _primitives(path, link, elements, frame.placement, packages, segment.get(j))
         )
 
     # feet: one box under the lowest contact points of each foot's collision geometry
@@ -586,7 +610,7 @@ def import_urdf(opts: ImportOptions) -> ImportReport:
                 raise _err(path, nm, _NAME_TAKEN.format(nm))
 
     q_stand = _solve_stance(
-        path, model, legs, {s: feet[s]["sole"] for s in SIDES}, opts.knee_bend
+        path, model, legs, {s: feet[s]["sole"] for s in SIDES}, opts.knee_bend, opts.foot_spread
     )  # type: ignore[arg-type]
     data = model.createData()
     pin.forwardKinematics(model, data, q_stand)
