@@ -20,8 +20,8 @@ What it does, in order (units: m, kg, rad, N m, s):
    bottom face the sole; the sole site sits at the centre, four corner sites at the corners.
    Legs collide with the floor and with the other leg; the base body with the floor only.
 5. The standing keyframe is solved for: base upright, both soles flat on z = 0 at the lateral
-   offset they have with straight legs (plus `foot_spread` outwards), the knees bent by `knee_bend` on average, the CoM
-   above the middle of the soles (Gauss-Newton on Pinocchio
+   offset they have with straight legs (plus `foot_spread` outwards), the knees bent by
+   `knee_bend` on average, the CoM above the middle of the soles (Gauss-Newton on Pinocchio
    frame placements, to 1e-12). Hip sites are put on the base above the standing soles.
 6. robot.toml names the parts and carries the URDF velocity limits; SOURCE.md names the source
    file, package version, license and the command that regenerates the folder.
