@@ -73,3 +73,24 @@ def test_check_robot_missing_robot(capsys):
     assert main(["check-robot", "nonexistent_robot"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("cfmpc check-robot: error: ") and "nonexistent_robot" in err
+
+
+@pytest.mark.parametrize(
+    ("name", "mass", "feet"),
+    [("g1", "33.341 kg", "0.170 x 0.060 m"), ("talos", "90.272 kg", "0.210 x 0.130 m")],
+)
+def test_check_robot_imported(name, mass, feet, capsys):
+    assert main(["check-robot", name, "--samples", "5"]) == 0
+    out = capsys.readouterr().out
+    assert f"mass: {mass}" in out and f"left foot: {feet}" in out and "result: OK" in out
+
+
+def test_robots_lists_every_bundled_robot(capsys):
+    assert main(["robots"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rows = {ln.split()[0]: ln.split()[1:] for ln in lines[2:]}
+    assert set(rows) >= {"heron", "g1", "talos"}
+    assert rows["heron"][:3] == ["12", "18", "22.00"]
+    assert rows["g1"][:3] == ["12", "18", "33.34"]
+    assert rows["talos"][:3] == ["12", "18", "90.27"]
+    assert 1.2 < float(rows["g1"][3]) < 1.4 and 1.6 < float(rows["talos"][3]) < 1.8

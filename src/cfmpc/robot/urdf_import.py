@@ -384,8 +384,13 @@ def _legs(path: Path, model: pin.Model) -> dict[str, list[int]]:
     data = model.createData()
     pin.forwardKinematics(model, data, pin.neutral(model))
     ys = [float(data.oMi[c[-1]].translation[1]) for c in chains]
-    if ys[0] == ys[1]:
-        raise _err(path, "legs", "cannot tell left from right (feet at the same y)")
+    if ys[0] * ys[1] >= 0:
+        raise _err(
+            path,
+            "kept joints",
+            f"the two chains end at y = {ys[0]:.3f} and {ys[1]:.3f} m: expected one leg on "
+            "each side of the base",
+        )
     left, right = (chains[0], chains[1]) if ys[0] > ys[1] else (chains[1], chains[0])
     return {"left": left, "right": right}
 
