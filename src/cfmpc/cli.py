@@ -113,7 +113,11 @@ def _check_robot(name: str, samples: int, seed: int) -> int:
     print(f"  standing base height: {fig.base_height:.4f} m")
     for s in robot.sides:
         length, width = robot.foot_size[s]
-        print(f"  {s} foot: {length:.3f} x {width:.3f} m, friction {robot.foot_friction[s]:g}")
+        x, y, z = fig.sole_in_base[s]
+        print(
+            f"  {s} foot: {length:.3f} x {width:.3f} m, friction {robot.foot_friction[s]:g}; "
+            f"sole at ({x:+.3f}, {y:+.3f}, {z:+.3f}) m in the base frame"
+        )
     print(
         f"  {desc.nominal_posture!r}: soles at |z| <= {fig.sole_height_error:.1e} m, "
         f"tilt <= {fig.sole_tilt_error:.1e} rad; CoM {fig.com_margin:.3f} m inside the "

@@ -36,6 +36,7 @@ class RobotFigures:
     sole_height_error: float  # max |z| of the soles, nominal posture
     sole_tilt_error: float  # max |roll|, |pitch| of the soles, nominal posture
     com_margin: float  # distance of the CoM ground projection inside the support box (>0: in)
+    sole_in_base: dict[str, tuple[float, float, float]]  # sole centre in the base frame, m
 
 
 def _geom_top(m: mujoco.MjModel, d: mujoco.MjData, robot_geoms: NDArray[np.intp]) -> float:
@@ -64,6 +65,12 @@ def robot_figures(robot: Robot) -> RobotFigures:
         for c in robot.mj_corner_site_ids[s]:
             lo = np.minimum(lo, d.site_xpos[c, :2])
             hi = np.maximum(hi, d.site_xpos[c, :2])
+    bid = robot.mj_base_body_id
+    r_b, p_b = d.xmat[bid].reshape(3, 3), d.xpos[bid]
+    sole_in_base = {
+        s: tuple(float(x) for x in r_b.T @ (d.site_xpos[robot.mj_sole_site_ids[s]] - p_b))
+        for s in robot.sides
+    }
     com = d.subtree_com[robot.mj_base_body_id, :2]
     margin = float(np.min(np.concatenate([com - lo, hi - com])))
     return RobotFigures(
@@ -73,6 +80,7 @@ def robot_figures(robot: Robot) -> RobotFigures:
         sole_height_error=sole_z,
         sole_tilt_error=tilt,
         com_margin=margin,
+        sole_in_base=sole_in_base,
     )
 
 
