@@ -142,3 +142,14 @@ def test_one_leg_is_not_a_biped(tmp_path, capsys):
 def test_missing_distribution_names_the_extra(capsys):
     assert main(["import-urdf", "no-such-dist::a.urdf", "--out", "x"]) == 2
     assert "pip install 'cfmpc[import]'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("flag", "value"), [("--knee-bend", "-0.2"), ("--foot-thickness", "0"), ("--armature", "-1")]
+)
+def test_bad_option_one_line_exit_2(flag, value, tmp_path, capsys):
+    argv = _with_out(_command("g1"), tmp_path / "x") + [flag, value]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{flag}: must be" in err[0]
+    assert not (tmp_path / "x").exists()

@@ -563,6 +563,16 @@ def import_urdf(opts: ImportOptions) -> ImportReport:
     path = opts.urdf
     if not path.is_file():
         raise _err(path, "URDF", "file not found")
+    checks = (
+        ("--knee-bend", opts.knee_bend, 0.0 < opts.knee_bend < math.pi, "in (0, pi) rad"),
+        ("--foot-thickness", opts.foot_thickness, opts.foot_thickness > 0.0, "> 0 m"),
+        ("--foot-spread", opts.foot_spread, math.isfinite(opts.foot_spread), "finite"),
+        ("--armature", opts.armature, opts.armature >= 0.0, ">= 0 kg m^2"),
+        ("--damping", opts.damping, opts.damping is None or opts.damping >= 0.0, ">= 0"),
+    )
+    for flag, value, ok, need in checks:
+        if not ok:
+            raise _err(path, flag, f"must be {need}, got {value!r}")
     packages = {name: Path(folder) for name, folder in opts.package_dirs}
     urdf = _read_urdf(path)
     model, locked, _full = _reduce(opts, urdf)
