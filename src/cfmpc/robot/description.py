@@ -183,7 +183,10 @@ def parse_description(folder: Path | str) -> RobotDescription:
     toml_path = folder / TOML_NAME
     xml_path = folder / XML_NAME
     if not folder.is_dir():
-        raise robot_error(folder, "robot folder", "not found")
+        hint = ""
+        if folder.parent == robots_dir():
+            hint = f" (bundled robots: {', '.join(bundled_robots())})"
+        raise robot_error(folder, "robot folder", "not found" + hint)
     for p in (toml_path, xml_path):
         if not p.is_file():
             raise robot_error(p, p.name, "file not found")
