@@ -17,6 +17,8 @@ __all__ = [
     "main",
     "build_parser",
     "cmd_check_robot",
+    "cmd_robots",
+    "cmd_import_urdf",
     "cmd_walk",
     "WALK_OVERRIDES",
     "cmd_sweep",
@@ -49,8 +51,9 @@ def _add_check_robot(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "robot",
         nargs="?",
-        default="heron",
-        help="bundled robot name or robot folder path (with a '/'); default: heron",
+        default=None,
+        help="bundled robot name or robot folder path (with a '/'); default: sim.robot of the "
+        "default config",
     )
     p.add_argument("--samples", type=_positive_int, default=20, help="random states (default: 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
@@ -75,6 +78,10 @@ def cmd_check_robot(args: argparse.Namespace) -> int:
     """`cfmpc check-robot [ROBOT]`: figures and model agreement; exit 0 / 1 (mismatch) / 2."""
     prog = "cfmpc check-robot"
     try:
+        if args.robot is None:
+            from cfmpc.config import default_robot
+
+            args.robot = default_robot()
         return _check_robot(args.robot, args.samples, args.seed)
     except CfmpcError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
@@ -106,7 +113,11 @@ def _check_robot(name: str, samples: int, seed: int) -> int:
     print(f"  standing base height: {fig.base_height:.4f} m")
     for s in robot.sides:
         length, width = robot.foot_size[s]
-        print(f"  {s} foot: {length:.3f} x {width:.3f} m, friction {robot.foot_friction[s]:g}")
+        x, y, z = fig.sole_in_base[s]
+        print(
+            f"  {s} foot: {length:.3f} x {width:.3f} m, friction {robot.foot_friction[s]:g}; "
+            f"sole at ({x:+.3f}, {y:+.3f}, {z:+.3f}) m in the base frame"
+        )
     print(
         f"  {desc.nominal_posture!r}: soles at |z| <= {fig.sole_height_error:.1e} m, "
         f"tilt <= {fig.sole_tilt_error:.1e} rad; CoM {fig.com_margin:.3f} m inside the "
@@ -148,6 +159,124 @@ def _check_robot(name: str, samples: int, seed: int) -> int:
             ok &= err <= _TOL
     print("result: " + ("OK" if ok else "FAIL"))
     return 0 if ok else 1
+
+
+# ---------------------------------------------------------------------------------------------
+# robots
+
+
+def _add_robots(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "robots",
+        help="list the installed robots: name, DoF, mass, height",
+        description="Load every robot shipped with cfmpc and print its name, joints (DoF), "
+        "mass (kg), standing height and base height (m), and folder. Exit 2 if one is "
+        "malformed.",
+    )
+    p.set_defaults(func=cmd_robots)
+
+
+def cmd_robots(args: argparse.Namespace) -> int:
+    """`cfmpc robots`: one line per bundled robot; exit 0, or 2 with one line for a bad one."""
+    from cfmpc.robot import bundled_robots, load_robot, robots_dir
+    from cfmpc.robot.check import robot_figures
+
+    try:
+        names = bundled_robots()
+        print(f"robots in {robots_dir()}:")
+        print(f"  {'name':<10} {'DoF':>4} {'nv':>4} {'mass kg':>8} {'height m':>9} {'base m':>7}")
+        for name in names:
+            robot = load_robot(name)
+            fig = robot_figures(robot)
+            print(
+                f"  {name:<10} {robot.nj:>4} {robot.nv:>4} {fig.mass:>8.2f} "
+                f"{fig.height:>9.3f} {fig.base_height:>7.3f}"
+            )
+    except CfmpcError as exc:
+        return _one_line_error("cfmpc robots", exc)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# import-urdf
+
+
+def _add_import_urdf(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "import-urdf",
+        help="turn a URDF biped into a cfmpc robot folder (robot.xml, robot.toml, SOURCE.md)",
+        description="Lock every joint but the legs at its nominal value (merging the inertia of "
+        "what they carry into the parent), write an MJCF with explicit inertials, a free-joint "
+        "base, torque motors from the URDF effort, primitive collision geometry, box feet with "
+        "sole and corner sites and a solved standing keyframe, and a robot.toml. Exit 0, or 2 "
+        "with one line naming the file and item at fault. Patterns are shell-style.",
+    )
+    p.add_argument("urdf", help="URDF file, or DIST::FILE: a file of an installed distribution")
+    p.add_argument("--out", required=True, metavar="DIR", help="robot folder to write")
+    p.add_argument("--keep", nargs="+", default=[], metavar="JOINT",
+                   help="joints (patterns) to keep: the 12 leg joints; all others are locked")
+    p.add_argument("--lock", nargs="+", default=[], metavar="JOINT",
+                   help="joints (patterns) to lock (when --keep is not given)")
+    p.add_argument("--knee-bend", type=float, default=0.6,
+                   help="mean knee angle of the standing keyframe (rad, default 0.6)")
+    p.add_argument("--foot-spread", type=float, default=0.0,
+                   help="standing soles this much further out than with straight legs (m)")
+    p.add_argument("--foot-thickness", type=float, default=0.02,
+                   help="height of the foot boxes (m, default 0.02)")
+    p.add_argument("--armature", type=float, default=0.0,
+                   help="rotor inertia of every kept joint (kg m^2, default 0)")
+    p.add_argument("--damping", type=float, default=None,
+                   help="joint damping (N m s/rad; default: the URDF's <dynamics damping>)")
+    p.add_argument("--package-dir", action="append", default=[], metavar="NAME=DIR",
+                   help="folder of a package:// name (default: a parent folder of that name)")
+    p.add_argument("--note", default="", help="extra provenance note for SOURCE.md (markdown)")
+    p.set_defaults(func=cmd_import_urdf)
+
+
+def cmd_import_urdf(args: argparse.Namespace) -> int:
+    """`cfmpc import-urdf URDF --out DIR [...]`: exit 0, or 2 with one line for bad input."""
+    import shlex
+    from pathlib import Path
+
+    from cfmpc.robot.urdf_import import ImportOptions, import_urdf, resolve_urdf
+
+    prog = "cfmpc import-urdf"
+    try:
+        packages = []
+        for item in args.package_dir:
+            pkg, sep, folder = item.partition("=")
+            if not sep or not pkg:
+                raise CfmpcError(f"--package-dir: expected NAME=DIR, got {item!r}")
+            packages.append((pkg, Path(folder)))
+        command = "cfmpc " + " ".join(shlex.quote(a) for a in args.argv)
+        urdf, provenance = resolve_urdf(args.urdf)
+        if args.note:
+            provenance += "\n- Note: " + args.note
+        opts = ImportOptions(
+            urdf=urdf,
+            out=Path(args.out),
+            keep=tuple(args.keep),
+            lock=tuple(args.lock),
+            knee_bend=args.knee_bend,
+            foot_spread=args.foot_spread,
+            foot_thickness=args.foot_thickness,
+            armature=args.armature,
+            damping=args.damping,
+            package_dirs=tuple(packages),
+            source=provenance,
+            command=command,
+        )
+        report = import_urdf(opts)
+    except CfmpcError as exc:
+        return _one_line_error(prog, exc)
+    length, width = report.foot_size
+    print(
+        f"{prog}: wrote {report.folder}: {len(report.joints)} joints, {len(report.locked)} "
+        f"locked, {report.mass:.3f} kg, standing base height {report.base_height:.4f} m, feet "
+        f"{length:.3f} x {width:.3f} m"
+    )
+    print(f"  check it with: cfmpc check-robot {report.folder}")
+    return 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -232,11 +361,9 @@ def cmd_walk(args: argparse.Namespace) -> int:
 
     flags = {k: v for k, v in vars(args).items() if k != "func"}
     try:
-        cfg = load_config(args.config)
         overrides = {key: flags[dest] for dest, key in WALK_OVERRIDES.items()}
         overrides = {k: v for k, v in overrides.items() if v is not None}
-        if overrides:
-            cfg = cfg.replace_dotted(overrides, "command line")
+        cfg = load_config(args.config, overrides, overrides_source="command line")
         pushes = [Push.parse(p) for p in args.push]
         robot = load_robot(cfg.sim.robot)
         factory = load_controller_factory()
@@ -429,6 +556,7 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--variants", nargs="+", default=None,
                    help="subset of: cascade wb_only_same_n wb_only_same_T")
     p.add_argument("--sqp-iters", type=_positive_int, default=None, help="solver.max_iter")
+    p.add_argument("--robot", default=None, help="robot name or folder [sim.robot]")
     p.add_argument("--json", default=None, help="write the report as JSON here")
     p.set_defaults(func=cmd_bench)
 
@@ -440,9 +568,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from cfmpc.robot import load_robot
 
     try:
-        cfg = load_config(args.config)
+        overrides: dict[str, object] = {}
         if args.sqp_iters is not None:
-            cfg = cfg.replace_dotted({"solver.max_iter": args.sqp_iters}, "command line")
+            overrides["solver.max_iter"] = args.sqp_iters
+        if args.robot is not None:
+            overrides["sim.robot"] = args.robot
+        cfg = load_config(args.config, overrides, overrides_source="command line")
         robot = load_robot(cfg.sim.robot)
         states = (bench.load_states(args.log) if args.log is not None
                   else bench.record_states(robot, cfg, args.record_duration))
@@ -460,6 +591,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     _add_check_robot,
+    _add_robots,
+    _add_import_urdf,
     _add_walk,
     _add_sweep,
     _add_plot,
@@ -482,6 +615,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of `cfmpc`; returns the process exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
