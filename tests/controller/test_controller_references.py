@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import make_parts
 
 from cfmpc.controller import integrate_q, swing_xy_shape
 from cfmpc.controller import references as refs_mod
 from cfmpc.lie import quat_xyzw_to_matrix
-
-from conftest import make_parts
 
 
 def _random_state(robot, rng):

@@ -28,6 +28,9 @@ import time
 import numpy as np
 
 from cfmpc.config import Config
+from cfmpc.controller.params import Linearization
+from cfmpc.controller.references import References, integrate_q
+from cfmpc.controller.writer import TermWriter
 from cfmpc.errors import SolverError
 from cfmpc.kinematics import SymbolicKinematics
 from cfmpc.lie import quat_xyzw_to_matrix, rechart_rotations
@@ -35,10 +38,6 @@ from cfmpc.ocp.cascade import build_models, build_problem
 from cfmpc.robot import Robot
 from cfmpc.sim.types import TickResult
 from cfmpc.solver import Solver
-
-from cfmpc.controller.params import Linearization
-from cfmpc.controller.references import References, integrate_q
-from cfmpc.controller.writer import TermWriter
 
 __all__ = ["Controller", "make_controller"]
 

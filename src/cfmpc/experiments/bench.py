@@ -9,19 +9,19 @@ controller) are replayed through each variant's controller, one solver at a time
 * ``wb_only_same_T``: alpha = 1 with N = T / dt_wb stages, T the cascade's horizon in time.
 
 Per tick the whole ``Controller.step`` is timed (wall clock, s -> reported in ms) and split into:
-``lin_terms`` (M, n, B, J and SRB inertia at q0 with the M^-1 solves: re-timed on the same state
-outside the step, since the step does not time it separately), ``refs_params`` (the rest of
-building and writing the node data, x0 and warm start), the solver's ``acados_lin``, ``qp``,
-``reg`` (acados' own times), ``glue`` (C glue beyond acados' time_tot), ``python`` (the solver's
-Python beyond the glue call) and ``other`` (the controller after the solve). The first tick of
-each variant (cold start) is excluded from the statistics.
+``lin_terms`` (M, n, B, J and SRB inertia at q0 with the M^-1 solves), ``refs_params`` (the
+references, writing the node data, x0 and warm start), the solver's ``acados_lin``, ``qp``,
+``reg`` (acados' own times; reg includes the glue's projection), ``glue`` (C glue beyond
+acados' time_tot), ``python`` (the solver's Python beyond the glue call) and ``other`` (the
+controller after the solve); ``outside_acados`` is the tick minus acados' time_tot. The report
+also has each phase's QP dimensions and the HPIPM iterations per QP. The first tick of each
+variant (cold start) is excluded from the statistics.
 """
 
 from __future__ import annotations
 
 import json
 import statistics
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,7 +31,8 @@ import numpy as np
 from cfmpc.config import Config
 from cfmpc.errors import ConfigError
 
-__all__ = ["RecordedStates", "bench_variant", "format_report", "load_states", "record_states",
+__all__ = ["RecordedStates", "bench_variant", "stage_dims", "format_report", "load_states",
+           "record_states",
            "run_bench", "variant_configs", "write_json"]
 
 _SPLIT_KEYS = ("lin_terms", "refs_params", "acados_lin", "qp", "reg", "glue", "python", "other")
@@ -90,38 +91,52 @@ def _stats_ms(values: list[float]) -> dict[str, float]:
             "mean_ms": float(a.mean())}
 
 
-def bench_variant(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1
-                  ) -> dict[str, Any]:
-    """Replay the states through one controller; timing statistics and the per-tick split."""
+def stage_dims(problem: Any) -> dict[str, dict[str, int]]:
+    """QP dimensions per phase (its stages share them; stage 0 differs: x fixed by x0):
+    nx, nu, nbx, nbu, ng (linear rows), nh (nonlinear rows), ns (slacked rows)."""
+    out: dict[str, dict[str, int]] = {}
+    for st in problem.stages:
+        key = "stage0" if st.index == 0 else st.group
+        out.setdefault(key, {"nx": st.nx, "nu": st.nu, "nbx": st.nbx, "nbu": st.nbu,
+                             "ng": st.ng, "nh": st.nh, "ns": st.ns, "stages": 0})
+        out[key]["stages"] += 1
+    return out
+
+
+def bench_variant(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1,
+                  progress: Any = None) -> dict[str, Any]:
+    """Replay the states through one controller; timing statistics, the per-tick split, the
+    QP dimensions and the HPIPM iterations per QP."""
     from cfmpc.controller import Controller
 
     ctl = Controller(robot, cfg)
     totals: list[float] = []
     split: dict[str, list[float]] = {k: [] for k in _SPLIT_KEYS}
+    outside: list[float] = []
     sqp_iters: list[int] = []
+    qp_iters: list[np.ndarray] = []
     fallbacks = 0
-    tb = ctl.builder
     for rep in range(repeats):
         ctl.reset(float(states.t[0]), states.q[0], states.v[0])
         for i, (t, q, v) in enumerate(zip(states.t, states.q, states.v, strict=True)):
             res = ctl.step(float(t), q, v)
+            if progress is not None:
+                progress(1)
             if rep == 0 and i == 0:
                 continue  # cold start
-            w0 = time.perf_counter()
-            tb.wb_params(q, v)
-            tb.srb_params(q) if ctl.models.srb is not None else None
-            lin = time.perf_counter() - w0
             tm = res.timing
             totals.append(res.solve_s)
-            split["lin_terms"].append(lin)
-            split["refs_params"].append(max(tm["prepare"] - lin, 0.0))
+            split["lin_terms"].append(tm["lin_terms"])
+            split["refs_params"].append(tm["prepare"] - tm["lin_terms"])
             split["acados_lin"].append(tm["solver_lin"])
             split["qp"].append(tm["solver_qp"])
             split["reg"].append(tm["solver_reg"])
             split["glue"].append(tm["solver_glue"])
             split["python"].append(tm["solver_python"])
             split["other"].append(res.solve_s - tm["prepare"] - tm["solver_total"])
+            outside.append(res.solve_s - tm["solver_acados"])
             sqp_iters.append(res.sqp_iter)
+            qp_iters.append(res.stats["qp_iter"])
             fallbacks += 0 if res.ok else 1
     ctl.solver.close()
     h = cfg.horizon
@@ -130,6 +145,15 @@ def bench_variant(robot: Any, cfg: Config, states: RecordedStates, repeats: int 
     out["split_mean_ms"] = {k: float(np.mean(v) * 1e3) for k, v in split.items()}
     out["acados_median_ms"] = float(
         np.median(np.add.reduce([split[k] for k in ("acados_lin", "qp", "reg")])) * 1e3)
+    out["outside_acados_median_ms"] = float(np.median(outside) * 1e3)
+    qi = np.array(qp_iters)
+    per_qp = qi[np.isfinite(qi)]
+    out["hpipm_iters"] = {
+        "per_qp_median": float(np.median(per_qp)), "per_qp_max": float(per_qp.max()),
+        "per_tick_median": float(np.median(np.nansum(qi, axis=1))),
+        "per_sqp_iter_mean": [float(x) for x in np.nanmean(qi, axis=0)],
+    }
+    out["dims"] = stage_dims(ctl.problem)
     out.update(ticks=len(totals), sqp_iters_mean=statistics.fmean(sqp_iters),
                fallbacks=fallbacks, n=h.n, n_wb=h.n_wb, n_srb=h.n_srb,
                horizon_s=h.n_wb * h.dt_wb + h.n_srb * h.dt_srb)
@@ -166,6 +190,15 @@ def format_report(report: dict[str, Any]) -> str:
         sp = " ".join(f"{r['split_median_ms'][k]:.3f}" for k in _SPLIT_KEYS)
         lines.append(f"{name:16s} {r['n']:3d} {r['horizon_s']:5.2f} {r['median_ms']:8.3f} "
                      f"{r['p95_ms']:8.3f} {r['p99_ms']:8.3f} {r['max_ms']:8.3f}  {sp}")
+    for name, r in report["variants"].items():
+        hi = r["hpipm_iters"]
+        dims = "; ".join(f"{g} x{d['stages']}: " + " ".join(f"{k}={d[k]}" for k in
+                                                            ("nx", "nu", "nbx", "nbu", "ng",
+                                                             "nh", "ns"))
+                         for g, d in r["dims"].items())
+        lines.append(f"{name}: outside acados {r['outside_acados_median_ms']:.3f} ms; HPIPM "
+                     f"iterations per QP median {hi['per_qp_median']:.0f} max "
+                     f"{hi['per_qp_max']:.0f}, per tick {hi['per_tick_median']:.0f}; {dims}")
     for key in ("speedup_vs_wb_only", "speedup_vs_wb_only_same_T"):
         if key in report:
             lines.append(f"{key}: {report[key]:.2f}x")

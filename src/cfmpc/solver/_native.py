@@ -27,7 +27,8 @@ _LISTS = ("int_options", "dbl_options", "dims", "fields", "stats", "iter_cols")
 #: Names the Python side relies on, per list (the C side may have more).
 _NEEDED = {
     "int_options": ("nlp_solver", "driven", "max_iter", "hpipm_mode", "qp_cond_n",
-                    "qp_warm_start", "first_qp_warm_start", "warm_start_first_qp", "adaptive_lm", "regularize",
+                    "qp_warm_start", "first_qp_warm_start", "warm_start_first_qp", "adaptive_lm",
+                    "regularize",
                     "globalization", "adaptive_qp_tol", "qp_iter_max", "print_level",
                     "suppress_stdout", "mask_bounds"),
     "dbl_options": ("lm", "lm_mu0", "lm_mu_min", "lm_lam", "lm_obj_scalar", "reg_eps",
