@@ -64,8 +64,9 @@ class Timing:
 
     acados: acados' time_tot summed over its calls; lin / qp / reg: its linearisation, QP
     (incl. condensing) and regularisation parts; qp_solver: the HPIPM call alone; glue: C glue
-    time beyond acados' time_tot (stdout redirect, cost evaluation, driving); python: Python time beyond the glue call
-    (flushing changed data, reading the solution); total: the whole ``solve()`` call.
+    time beyond acados' time_tot (stdout redirect, cost evaluation, driving); python: Python
+    time beyond the glue call (flushing changed data, reading the solution); total: the whole
+    ``solve()`` call.
     """
 
     total: float
