@@ -27,6 +27,7 @@ from cfmpc.config import (
     to_toml,
 )
 from cfmpc.errors import CfmpcError, ConfigError
+from cfmpc.ocp.terms import SRB_COSTS, WB_COSTS, expand_weight
 from cfmpc.solver import SolverOptions
 
 
@@ -96,12 +97,22 @@ def test_paper_table_one(paper: Config) -> None:
         for name, weight in expected.items():
             term = getattr(table, name)
             assert term.enabled and term.weight == tuple(float(w) for w in weight), name
-    assert wb.enabled_terms(inputs=False) == tuple(table_wb)[:-2]
-    assert set(srb.enabled_terms()) - set(srb.enabled_terms(inputs=False)) == {"foot_vel", "wrench"}
-    np.testing.assert_array_equal(wb.vector("joint_pos", 12), np.full(12, 1e-8))
-    np.testing.assert_array_equal(wb.vector("wrench", 6), np.full(6, 1e-8))
-    with pytest.raises(ConfigError, match=r"cost\.wb\.base_pose\.weight: has 6 entries.*12"):
-        wb.vector("base_pose", 12)
+    # the input terms (left out of the transition / terminal cost) come from the terms
+    assert {c.name for c in WB_COSTS if c.inputs} == {"torque", "wrench"}
+    assert {c.name for c in SRB_COSTS if c.inputs} == {"foot_vel", "wrench"}
+    # a weight entry expands over its residual: 1 entry broadcasts, per-foot terms repeat
+    spec = {w.key: (c, w) for c in WB_COSTS for w in c.weights}
+
+    def expand(key, block, nj=12):
+        c, w = spec[key]
+        return expand_weight(getattr(wb, key).weight, w, block, c.per_foot, nj, f"cost.wb.{key}")
+
+    np.testing.assert_array_equal(expand("joint_pos", 12), np.full(12, 1e-8))
+    np.testing.assert_array_equal(expand("wrench", 6), np.full(12, 1e-8))
+    with pytest.raises(ValueError, match=r"cost\.wb\.base_pose\.weight: has 6 entries.*12"):
+        expand("base_pose", 12)
+    with pytest.raises(ValueError, match=r"cost\.wb\.joint_vel\.weight: has 3 entries"):
+        expand_weight((1.0, 2.0, 3.0), spec["joint_vel"][1], 12, False, 12, "cost.wb.joint_vel")
 
 
 def test_paper_solver_and_controller(paper: Config) -> None:
@@ -226,7 +237,7 @@ def test_replace_dotted(paper: Config) -> None:
     assert new.cost == paper.cost
     merged = paper.replace_dotted({"cost.wb.torque": {"enabled": False}})
     assert not merged.cost.wb.torque.enabled and merged.cost.wb.torque.weight == (1e-13,)
-    assert "torque" not in merged.cost.wb.enabled_terms()
+    assert not merged.cost.wb.enabled("torque") and merged.cost.wb.enabled("wrench")
     assert paper.replace_dotted({"target.base_height": 0.7}).target.base_height == 0.7
     new2 = paper.replace_dotted({"cost.srb.foot_pos_xy.weight": np.array([50.0, 60.0])})
     assert new2.cost.srb.foot_pos_xy.weight == (50.0, 60.0)

@@ -67,7 +67,8 @@ class SolverOptions:
     print_level: acados print level (0 = silent).
     suppress_stdout: redirect C stdout to /dev/null during solves (acados prints
         "maximum iterations reached" on every budget-limited SQP solve).
-    qp_mu0: HPIPM's initial barrier parameter (acados' default 1).
+    qp_mu0: HPIPM's initial barrier parameter (acados' default 1; 10 needs fewer iterations on
+        the walk, see configs/paper.toml).
     mask_open_bounds: mask the infinite side of a bound out of the QP (HPIPM d_mask) instead
         of constraining it by its finite stand-in (the glue then drives the SQP, to leave the
         masked entries out of the NLP inequality residual).
@@ -86,7 +87,7 @@ class SolverOptions:
     hpipm_mode: Literal["BALANCE", "SPEED", "ROBUST", "SPEED_ABS"] = "BALANCE"
     qp_cond_n: int = 0
     warm_start: bool = True
-    qp_warm_start: int = 1
+    qp_warm_start: int = 2
     first_qp_warm_start: int = 1
     warm_start_first_qp: bool = True
     levenberg_marquardt: float = 0.0
@@ -111,7 +112,7 @@ class SolverOptions:
     qp_tol_ineq: float = 1e-8
     qp_tol_comp: float = 1e-8
     qp_iter_max: int = 50
-    qp_mu0: float = 1.0
+    qp_mu0: float = 10.0
     mask_open_bounds: bool = False
     print_level: int = 0
     suppress_stdout: bool = True
