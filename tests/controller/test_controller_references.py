@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import make_parts
+from controller_parts import make_parts
 
 from cfmpc.controller import integrate_q, swing_xy_shape
 from cfmpc.controller import references as refs_mod

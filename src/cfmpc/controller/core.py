@@ -38,12 +38,14 @@ from cfmpc.ocp.cascade import build_models, build_problem
 from cfmpc.robot import Robot
 from cfmpc.sim.types import TickResult
 from cfmpc.solver import Solver
+from cfmpc.solver.solver import Timing
 
 __all__ = ["Controller", "make_controller"]
 
 SIDES = ("left", "right")
 #: Weight of the newest step time in the realtime delay estimate (ours).
 _DELAY_EMA = 0.2
+_TIMING_FIELDS = tuple(f.name for f in dataclasses.fields(Timing))
 
 
 class Controller:
@@ -94,6 +96,17 @@ class Controller:
                                    zip(offs[:-1], self.problem.stages, strict=False)
                                    if st.nx == 2 * nv]).reshape(-1, nj)
         self._x0 = np.zeros(2 * nv)
+        n_wb, n_srb = self.n_wb, self.n_srb
+        nx_wb, nu_wb = self.models.wb.nx, self.models.wb.nu
+        self._predicted_views = [
+            ("x_wb", "x_flat", slice(0, (n_wb + 1) * nx_wb), n_wb + 1),
+            ("u_wb", "u_flat", slice(0, n_wb * nu_wb), n_wb)]
+        if n_srb:
+            nx_s, nu_s = self.models.srb.nx, self.models.srb.nu
+            x0s, u0s = (n_wb + 1) * nx_wb, n_wb * nu_wb
+            self._predicted_views += [
+                ("x_srb", "x_flat", slice(x0s, x0s + (n_srb + 1) * nx_s), n_srb + 1),
+                ("u_srb", "u_flat", slice(u0s, u0s + n_srb * nu_s), n_srb)]
         self.reset(0.0, robot.q_stand, np.zeros(nv))
 
     # ------------------------------------------------------------------ helpers
@@ -107,13 +120,13 @@ class Controller:
         xs = [x_wb if st.nx == x_wb.size else x_srb for st in self.problem.stages]
         return np.concatenate(xs), np.zeros(sum(st.nu for st in self.problem.stages))
 
-    def _recharted_guess(self, q: np.ndarray) -> np.ndarray:
-        """The previous plan's states re-expressed around q (cfmpc.lie.rechart, batched over
-        the stages), concatenated."""
+    def _recharted_guess(self, q: np.ndarray, R_new: np.ndarray) -> np.ndarray:
+        """The previous plan's states re-expressed around q (rotation R_new; cfmpc.lie.rechart,
+        batched over the stages), concatenated."""
         assert self._plan is not None
         _, q_old, _, _ = self._plan
         x = self._plan_x.copy()
-        R_old, R_new = quat_xyzw_to_matrix(q_old[3:7]), quat_xyzw_to_matrix(q[3:7])
+        R_old = self._plan_R
         pos, rot = self._x_pos, self._x_rot
         x[pos] = (x[pos] @ R_old.T + (q_old[:3] - q[:3])) @ R_new
         x[rot] = rechart_rotations(q_old[3:7], q[3:7], x[rot])
@@ -161,7 +174,8 @@ class Controller:
         """Forget the previous plan, the failure count and the delay estimate; the next solve
         starts from a standing guess at (q, v) with the solver's duals reset."""
         self._plan: tuple[float, np.ndarray, list[np.ndarray], list[np.ndarray]] | None = None
-        self._plan_x = np.zeros(0)
+        self._plan_x = self._plan_u = np.zeros(0)
+        self._plan_R = np.eye(3)
         self._solved = False
         self._step_ema: float | None = None
         self._delay = 0.0
@@ -191,8 +205,8 @@ class Controller:
             self.solver.set_iterate(*self._initial_guess(q, v))
         else:
             # the solver's iterate u is the last solution's (sent again after a failed solve)
-            self.solver.set_iterate(self._recharted_guess(q),
-                                    None if self._solved else np.concatenate(self._plan[3]))
+            self.solver.set_iterate(self._recharted_guess(q, tick.R0),
+                                    None if self._solved else self._plan_u)
         t_prep = time.perf_counter()
         try:
             res = self.solver.solve()
@@ -205,10 +219,9 @@ class Controller:
         self._solved = ok
         fallback = None
         if ok:
-            tau = np.asarray(res.u[0][: self.robot.nj], dtype=float).copy()
-            self._plan_x = np.concatenate(res.x)
-            self._plan = (t, q.copy(), np.split(self._plan_x, self._x_split),
-                          [u.copy() for u in res.u])
+            tau = res.u[0][: self.robot.nj].copy()
+            self._plan_x, self._plan_u, self._plan_R = res.x_flat, res.u_flat, tick.R0
+            self._plan = (t, q.copy(), res.x, res.u)
             self.failures = 0
         else:
             self.failures += 1
@@ -228,17 +241,15 @@ class Controller:
         t_end = time.perf_counter()
         if self.cfg.controller.realtime:
             self._update_delay(t_end - t_start)
-        timing = ({f"solver_{k}": val for k, val in dataclasses.asdict(res.timing).items()}
+        timing = ({f"solver_{k}": getattr(res.timing, k) for k in _TIMING_FIELDS}
                   if res is not None else {})
         timing.update(lin_terms=t_lin - t_start, prepare=t_prep - t_start,
                       solve_call=t_solve - t_prep, finish=t_end - t_solve)
         predicted = {}
         if res is not None:
-            nwb = self.n_wb
-            predicted = {"x_wb": np.stack(res.x[: nwb + 1]), "u_wb": np.stack(res.u[:nwb])}
-            if self.n_srb:
-                predicted["x_srb"] = np.stack(res.x[nwb + 1:])
-                predicted["u_srb"] = np.stack(res.u[nwb + 1: -1])
+            # the phases' stages are contiguous in the flat solution: (stages, size) views
+            predicted = {name: getattr(res, flat)[sl].reshape(rows, -1)
+                         for name, flat, sl, rows in self._predicted_views}
         qp_iter = np.full(self.cfg.solver.max_iter, np.nan)
         if res is not None:
             qp_iter[: res.iterations.shape[0]] = res.iterations[:, 5]

@@ -98,17 +98,18 @@ def _load() -> tuple[ctypes.CDLL, dict[str, MappingProxyType[str, int]]]:
                                         ctypes.c_char_p, ctypes.c_int]
     lib.cfmpc_solver_destroy.restype = None
     lib.cfmpc_solver_destroy.argtypes = [vp]
+    # per-tick calls take array addresses as plain integers (arr.ctypes.data): no pointer objects
     for fn in ("cfmpc_set", "cfmpc_get"):
         getattr(lib, fn).restype = ctypes.c_int
-        getattr(lib, fn).argtypes = [vp, ctypes.c_int, _dp, ctypes.c_long]
+        getattr(lib, fn).argtypes = [vp, ctypes.c_int, vp, ctypes.c_long]
     lib.cfmpc_set_w_diag.restype = ctypes.c_int
-    lib.cfmpc_set_w_diag.argtypes = [vp, _dp, ctypes.c_long]
+    lib.cfmpc_set_w_diag.argtypes = [vp, vp, ctypes.c_long]
     lib.cfmpc_field_len.restype = ctypes.c_long
     lib.cfmpc_field_len.argtypes = [vp, ctypes.c_int]
     lib.cfmpc_solve.restype = ctypes.c_int
-    lib.cfmpc_solve.argtypes = [vp, _dp]
+    lib.cfmpc_solve.argtypes = [vp, vp]
     lib.cfmpc_iter_stats.restype = ctypes.c_int
-    lib.cfmpc_iter_stats.argtypes = [vp, _dp, ctypes.c_int]
+    lib.cfmpc_iter_stats.argtypes = [vp, vp, ctypes.c_int]
     lib.cfmpc_set_max_iter.restype = ctypes.c_int
     lib.cfmpc_set_max_iter.argtypes = [vp, ctypes.c_int]
     lib.cfmpc_reset_duals.restype = None

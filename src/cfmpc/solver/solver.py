@@ -89,7 +89,8 @@ class SolveResult:
     linearisation point; iterations: (rows, len(ITER_COLUMNS)) per-iteration statistics
     (:data:`ITER_COLUMNS`: residuals, QP status and HPIPM iterations, LM term, QP tolerance,
     QP warm start used, eigenvalues lifted by the projection); x, u: per-stage arrays (u of
-    size 0 where nu = 0; the terminal stage has no u).
+    size 0 where nu = 0; the terminal stage has no u), views of x_flat, u_flat (all stages
+    concatenated).
     """
 
     status: int
@@ -102,6 +103,8 @@ class SolveResult:
     iterations: np.ndarray
     x: list[np.ndarray]
     u: list[np.ndarray]
+    x_flat: np.ndarray
+    u_flat: np.ndarray
 
     @property
     def success(self) -> bool:
@@ -167,6 +170,10 @@ class Solver:
         self._nu = np.array([st.nu for st in stages])
         self._x_split = np.cumsum(self._nx)[:-1]
         self._u_split = np.cumsum(self._nu)[:-1]
+        xo, uo = np.concatenate([[0], np.cumsum(self._nx)]), np.concatenate([[0], np.cumsum(
+            self._nu)])
+        self._x_slices = [slice(int(a), int(b)) for a, b in zip(xo[:-1], xo[1:], strict=True)]
+        self._u_slices = [slice(int(a), int(b)) for a, b in zip(uo[:-1], uo[1:], strict=True)]
         self._x_buf = np.zeros(int(self._nx.sum()))
         self._u_buf = np.zeros(int(self._nu.sum()))
         self._stats = np.zeros(len(self._tab["stats"]))
@@ -279,10 +286,10 @@ class Solver:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _h(self) -> ctypes.c_void_p:
+    def _h(self) -> int:
         if self._handle is None:
             raise SolverError(f"problem '{self.problem.name}': solver is closed")
-        return ctypes.c_void_p(self._handle)
+        return self._handle
 
     # ------------------------------------------------------------------ data
     def set_x0(self, x0: Any) -> None:
@@ -438,8 +445,8 @@ class Solver:
     def shift(self) -> None:
         """Shift the current iterate one stage forward for the next MPC tick (module doc)."""
         h = self._h()
-        self._lib.cfmpc_get(h, self._F["x"], _c_double_ptr(self._x_buf), self._x_buf.size)
-        self._lib.cfmpc_get(h, self._F["u"], _c_double_ptr(self._u_buf), self._u_buf.size)
+        self._lib.cfmpc_get(h, self._F["x"], self._x_buf.ctypes.data, self._x_buf.size)
+        self._lib.cfmpc_get(h, self._F["u"], self._u_buf.ctypes.data, self._u_buf.size)
         xs = np.split(self._x_buf.copy(), self._x_split)
         us = np.split(self._u_buf.copy(), self._u_split)
         stages = self.problem.stages
@@ -457,7 +464,7 @@ class Solver:
     # ------------------------------------------------------------------ solve
     def _send(self, field: str, arr: np.ndarray) -> None:
         arr = np.ascontiguousarray(arr, dtype=float)
-        rc = self._lib.cfmpc_set(self._h(), self._F[field], _c_double_ptr(arr), arr.size)
+        rc = self._lib.cfmpc_set(self._h(), self._F[field], arr.ctypes.data, arr.size)
         if rc != 0:
             raise SolverError(f"problem '{self.problem.name}': setting '{field}' failed ({rc})")
 
@@ -470,7 +477,7 @@ class Solver:
             self._send("W", d.flat("W"))
         elif "w" in dirty:
             w = np.ascontiguousarray(d.flat("w"))
-            rc = self._lib.cfmpc_set_w_diag(self._h(), _c_double_ptr(w), w.size)
+            rc = self._lib.cfmpc_set_w_diag(self._h(), w.ctypes.data, w.size)
             if rc != 0:
                 raise SolverError(f"problem '{self.problem.name}': setting W failed ({rc})")
         for f in dirty:
@@ -491,15 +498,16 @@ class Solver:
                 self._lib.cfmpc_reset_duals(self._h())
         h = self._h()
         st = self._stats
-        status = int(self._lib.cfmpc_solve(h, _c_double_ptr(st)))
-        self._lib.cfmpc_get(h, self._F["x"], _c_double_ptr(self._x_buf), self._x_buf.size)
-        self._lib.cfmpc_get(h, self._F["u"], _c_double_ptr(self._u_buf), self._u_buf.size)
+        status = int(self._lib.cfmpc_solve(h, st.ctypes.data))
+        self._lib.cfmpc_get(h, self._F["x"], self._x_buf.ctypes.data, self._x_buf.size)
+        self._lib.cfmpc_get(h, self._F["u"], self._u_buf.ctypes.data, self._u_buf.size)
         S = self._tab["stats"]
         rows = int(st[S["rows"]])
         if rows:
-            self._lib.cfmpc_iter_stats(h, _c_double_ptr(self._iter_buf), rows)
-        x = np.split(self._x_buf.copy(), self._x_split)
-        u = np.split(self._u_buf.copy(), self._u_split)
+            self._lib.cfmpc_iter_stats(h, self._iter_buf.ctypes.data, rows)
+        xc, uc = self._x_buf.copy(), self._u_buf.copy()
+        x = [xc[sl] for sl in self._x_slices]
+        u = [uc[sl] for sl in self._u_slices]
         t3 = time.perf_counter()
         glue = float(st[S["time_glue"]])
         timing = Timing(
@@ -526,6 +534,8 @@ class Solver:
             iterations=self._iter_buf[:rows][:, self._iter_cols].copy(),
             x=x,
             u=u,
+            x_flat=xc,
+            u_flat=uc,
         )
 
     def get(self, field: Literal["x", "u", "pi", "sl", "su", "lam", "t"]) -> np.ndarray:
@@ -535,7 +545,7 @@ class Solver:
         h = self._h()
         n = int(self._lib.cfmpc_field_len(h, self._F[field]))
         out = np.zeros(n)
-        self._lib.cfmpc_get(h, self._F[field], _c_double_ptr(out), n)
+        self._lib.cfmpc_get(h, self._F[field], out.ctypes.data, n)
         return out
 
     def __repr__(self) -> str:
