@@ -112,3 +112,18 @@ def test_walks_two_seconds(robot, tmp_path):
     assert s["distance_m"] > 0.3  # 0.3 m/s after 0.1 s of double support
     assert np.all(np.abs(log.q[:, 2] - robot.q_stand[2]) < 0.10)
     assert s["fallbacks"] == 0
+
+
+def test_set_command_reaches_the_references(controller):
+    robot, tb = controller.robot, controller.builder
+    cfg_target = controller.cfg.target
+    try:
+        controller.set_command(0.1, -0.05, 0.3)
+        ref, _, _ = tb.build(0.25, robot.q_stand, np.zeros(robot.nv))
+        np.testing.assert_array_equal(ref.base_vel[:, [0, 1, 5]],
+                                      np.tile([0.1, -0.05, 0.3], (tb.n_wb + tb.n_srb + 1, 1)))
+        assert ref.base_yaw[-1] > 0
+    finally:
+        controller.set_command(cfg_target.vx, cfg_target.vy, cfg_target.wz)
+    ref, _, _ = tb.build(0.25, robot.q_stand, np.zeros(robot.nv))
+    assert ref.base_vel[0, 0] == cfg_target.vx and ref.base_yaw[-1] == 0

@@ -654,6 +654,11 @@ class Controller:
         self.failures = 0
         self._last_tau = np.zeros(self.robot.nj)
 
+    def set_command(self, vx: float, vy: float, wz: float) -> None:
+        """Command the base velocity (vx, vy in m/s, base frame; wz in rad/s) from the next
+        tick on (the config's ``target`` is the initial command)."""
+        self.builder.sampler.set_target(vx, vy, wz)
+
     def step(self, t: float, q: np.ndarray, v: np.ndarray):
         """One control tick at time t (s) from the measured Pinocchio state: a TickResult."""
         import time

@@ -137,3 +137,27 @@ def test_alpha_sweep_node_counts(cfg: Config) -> None:
         assert ref.t.shape == (11,)
         assert (ref.kind == NodeKind.WB).sum() == k
         assert ref.t[-1] == pytest.approx(k * 0.02 + (10 - k) * 0.1)
+
+
+def test_set_target_equals_a_sampler_built_with_that_target(cfg: Config) -> None:
+    target = TargetConfig(vx=0.2, vy=-0.1, wz=0.4, base_height=0.7)
+    built = HorizonSampler(
+        ContactSchedule.from_config(cfg.gait), cfg.horizon, target, swing_height=0.03
+    )
+    changed = HorizonSampler(
+        ContactSchedule.from_config(cfg.gait),
+        cfg.horizon,
+        TargetConfig(base_height=0.7),
+        swing_height=0.03,
+    )
+    before = changed.sample(0.37)
+    changed.set_target(0.2, -0.1, 0.4)
+    assert changed.target == (0.2, -0.1, 0.4)
+    a, b = built.sample(0.37), changed.sample(0.37)
+    for name in ("base_vel", "base_yaw", "base_xy", "base_height", "contact", "foot_height"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert not np.array_equal(before.base_vel, b.base_vel)
+    assert not b.base_xy.flags.writeable
+    with pytest.raises(ConfigError, match="target.wz"):
+        changed.set_target(0.1, 0.0, float("nan"))
+    assert changed.target == (0.2, -0.1, 0.4)  # a refused command changes nothing

@@ -125,17 +125,33 @@ class HorizonSampler:
             kind[n] = NodeKind.TERMINAL
         self._kind = _frozen(kind)
         self._wb_rows = _frozen((kind <= NodeKind.TRANSITION)[:, None])
-        vel = np.array([target.vx, target.vy, 0.0, 0.0, 0.0, target.wz])
-        self._base_vel = _frozen(np.tile(vel, (n + 1, 1)))
         self._base_height = _frozen(np.full(n + 1, float(height)))
+        self.set_target(target.vx, target.vy, target.wz)
+
+    @property
+    def target(self) -> tuple[float, float, float]:
+        """Commanded base velocity (vx, vy in m/s, base frame; wz in rad/s)."""
+        return self._target
+
+    def set_target(self, vx: float, vy: float, wz: float) -> None:
+        """Command a new base velocity (vx, vy in m/s, base frame; wz in rad/s) from the next
+        :meth:`sample` on (the config's ``target`` is the initial command)."""
+        vx, vy, wz = float(vx), float(vy), float(wz)
+        for name, value in (("vx", vx), ("vy", vy), ("wz", wz)):
+            if not np.isfinite(value):
+                raise ConfigError(f"target.{name}: must be finite, got {value!r}")
+        self._target = (vx, vy, wz)
+        n = self.horizon.n
+        vel = np.array([vx, vy, 0.0, 0.0, 0.0, wz])
+        self._base_vel = _frozen(np.tile(vel, (n + 1, 1)))
         tau = self._offsets
-        self._base_yaw = _frozen(target.wz * tau)
-        if abs(target.wz) > 1e-9:
-            sin, cos1 = np.sin(target.wz * tau), 1.0 - np.cos(target.wz * tau)
-            x = (target.vx * sin - target.vy * cos1) / target.wz
-            y = (target.vx * cos1 + target.vy * sin) / target.wz
+        self._base_yaw = _frozen(wz * tau)
+        if abs(wz) > 1e-9:
+            sin, cos1 = np.sin(wz * tau), 1.0 - np.cos(wz * tau)
+            x = (vx * sin - vy * cos1) / wz
+            y = (vx * cos1 + vy * sin) / wz
         else:
-            x, y = target.vx * tau, target.vy * tau
+            x, y = vx * tau, vy * tau
         self._base_xy = _frozen(np.stack([x, y], axis=1))
 
     @classmethod
