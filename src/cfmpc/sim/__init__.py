@@ -16,7 +16,17 @@ from cfmpc.sim.loop import (
     simulate,
     target_base_height,
 )
-from cfmpc.sim.types import ControllerLike, Push, SimError, TickCallback, TickResult
+from cfmpc.sim.types import (
+    ControllerLike,
+    LiveCommand,
+    LiveInput,
+    Push,
+    SimError,
+    TickCallback,
+    TickInfo,
+    TickObserver,
+    TickResult,
+)
 from cfmpc.sim.walk import (
     ControllerUnavailableError,
     WalkResult,
@@ -28,6 +38,8 @@ __all__ = [
     "FALL_BAND",
     "ControllerLike",
     "ControllerUnavailableError",
+    "LiveCommand",
+    "LiveInput",
     "LogError",
     "Push",
     "RunLog",
@@ -35,6 +47,8 @@ __all__ = [
     "Simulation",
     "StandController",
     "TickCallback",
+    "TickInfo",
+    "TickObserver",
     "TickResult",
     "WalkResult",
     "ZeroTorqueController",

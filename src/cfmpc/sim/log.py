@@ -22,6 +22,7 @@ sqp_iter, cost      (n,)          SQP iterations (-), NLP cost (-)
 status, ok          (n,)          solver status (-), False = fallback used
 fallback            (n,)          fallback reason, "" for none
 contact_plan        (n, 2)        planned contact now (left, right)
+command             (n, 3)        commanded base velocity vx, vy (m/s, base frame), wz (rad/s)
 timing[k]           (n,)          solve-time breakdown (s), NaN where a tick lacks key k
 predicted[k]        (n, ...)      predicted trajectories; NaN where a tick lacks k
 final_qpos/qvel     (nq,)/(nv,)   MuJoCo state where the run stopped (at meta["t_end"])
@@ -29,7 +30,9 @@ final_qpos/qvel     (nq,)/(nv,)   MuJoCo state where the run stopped (at meta["t
 
 ``meta`` (JSON) holds the config, robot, versions, command line and the outcome:
 ``outcome`` in {"completed", "fell", "error", "failed", "interrupted"}, ``reason``,
-``t_end`` (s), ``fall_time_s``, ``fall_reason``, wall times (s).
+``t_end`` (s), ``fall_time_s``, ``fall_reason``, wall times (s), ``live_events`` (commands
+of a live input: time, kind and value). ``command`` is optional in the file: logs written
+before it existed load with the constant ``meta["target_velocity"]``.
 """
 
 from __future__ import annotations
@@ -109,6 +112,13 @@ class RunLog:
     final_qvel: Array
     timing: dict[str, Array] = field(default_factory=dict)
     predicted: dict[str, Array] = field(default_factory=dict)
+    command: Array | None = None
+
+    def __post_init__(self) -> None:
+        n = int(np.shape(self.t)[0])
+        if self.command is None or np.shape(self.command) != (n, 3):
+            target = self.meta.get("target_velocity") or [math.nan] * 3
+            self.command = np.tile(np.asarray(target, dtype=float), (n, 1))
 
     @property
     def n_ticks(self) -> int:
@@ -137,9 +147,10 @@ class RunLog:
 
 
 _ARRAY_FIELDS = tuple(
-    f.name for f in fields(RunLog) if f.name not in ("meta", "timing", "predicted")
+    f.name for f in fields(RunLog) if f.name not in ("meta", "timing", "predicted", "command")
 )
 _TICK_FIELDS = tuple(n for n in _ARRAY_FIELDS if not n.startswith("final_"))
+_OPTIONAL_FIELDS = ("command",)
 
 
 def json_safe(obj: Any) -> Any:
@@ -188,6 +199,7 @@ class LogRecorder:
         self.meta = meta
         self._rows: dict[str, list[Any]] = {name: [] for name in _TICK_FIELDS}
         self._timing: list[dict[str, float]] = []
+        self._command: list[Array] = []
         self._predicted: list[dict[str, Any]] = []
         self.final_qpos = np.full(nq_mj, np.nan)
         self.final_qvel = np.full(nv, np.nan)
@@ -213,8 +225,10 @@ class LogRecorder:
         push_force: Array,
         step_s: float,
         result: TickResult,
+        command: Array | None = None,
     ) -> None:
-        """Append one tick (arrays are copied)."""
+        """Append one tick (arrays are copied); command: (vx, vy, wz), default the meta's
+        ``target_velocity``."""
         r = self._rows
         r["t"].append(t)
         r["q"].append(np.array(q, dtype=float))
@@ -241,6 +255,9 @@ class LogRecorder:
         self._predicted.append(
             {k: np.array(x, dtype=float) for k, x in (result.predicted or {}).items()}
         )
+        if command is None:
+            command = self.meta.get("target_velocity") or [math.nan] * 3
+        self._command.append(np.array(command, dtype=float).reshape(3))
 
     def build(self) -> RunLog:
         """The log so far (safe to call at any point, also with no ticks)."""
@@ -279,6 +296,7 @@ class LogRecorder:
             final_qvel=self.final_qvel.copy(),
             timing=_stack_dicts(self._timing),
             predicted=_stack_dicts(self._predicted),
+            command=np.array(self._command).reshape(-1, 3),
             **arrays,
         )
 
@@ -297,7 +315,9 @@ def save_log(log: RunLog, out_dir: str | Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     meta = json_safe(dict(log.meta, format=FORMAT))
     meta_text = json.dumps(meta, indent=2, sort_keys=True, allow_nan=False)
-    payload: dict[str, Array] = {name: getattr(log, name) for name in _ARRAY_FIELDS}
+    payload: dict[str, Array] = {
+        name: getattr(log, name) for name in _ARRAY_FIELDS + _OPTIONAL_FIELDS
+    }
     payload.update({_TIMING + k: v for k, v in log.timing.items()})
     payload.update({_PRED + k: v for k, v in log.predicted.items()})
     payload["meta_json"] = np.array(meta_text)
@@ -341,5 +361,6 @@ def load_log(path: str | Path) -> RunLog:
         meta=meta,
         timing=timing,
         predicted=predicted,
+        command=data.get("command"),
         **{name: data[name] for name in _ARRAY_FIELDS},
     )

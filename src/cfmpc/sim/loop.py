@@ -25,6 +25,14 @@ controller exception or a non-finite / mis-sized torque stops the run ("error");
 ``controller.max_consecutive_failures`` failed ticks in a row stop it ("failed"). The log is
 built and saved in a ``finally`` block, so it survives every stop, including KeyboardInterrupt.
 
+Live input (``live``, e.g. the viewer's keyboard): polled at every tick start before the
+state is read, outside the controller's timing. A new velocity goes to the controller's
+``set_command(vx, vy, wz)`` (logged per tick as ``command``), pushes join the run's pushes
+(and ``meta["pushes"]``), a reset puts the robot back to the initial state (simulated time runs
+on) and resets the controller; each command is listed in ``meta["live_events"]``. Observers
+(``observers``) get a :class:`~cfmpc.sim.types.TickInfo` after every tick, callbacks
+``(model, data, t)``; neither is timed as part of the controller's step.
+
 Physics runs in chunks of ``mujoco.mj_step(m, d, nstep=n)`` between events (tick starts,
 torque arrival, push start / end); there is no per-physics-step Python work.
 """
@@ -50,7 +58,17 @@ import cfmpc
 from cfmpc.config import Config, config_hash, to_dict
 from cfmpc.robot import Robot, mj_to_pin_q, mj_to_pin_v
 from cfmpc.sim.log import LogRecorder, RunLog, save_log
-from cfmpc.sim.types import ControllerLike, Push, SimError, TickCallback, TickResult
+from cfmpc.sim.types import (
+    ControllerLike,
+    LiveCommand,
+    LiveInput,
+    Push,
+    SimError,
+    TickCallback,
+    TickInfo,
+    TickObserver,
+    TickResult,
+)
 
 __all__ = [
     "FALL_BAND",
@@ -174,8 +192,10 @@ class Simulation:
     """One closed-loop run of ``controller`` on ``robot`` under ``cfg`` (see the module doc).
 
     pushes: external base forces; callbacks: observers called after every tick with
-    (model, data, t); clock: wall clock (s) used to measure the controller's step (and hence
-    the realtime delay), inject a fake one for deterministic tests; initial_tau: joint torques
+    (model, data, t); observers: called after every tick with a TickInfo; live: a live input
+    polled at every tick start (velocity commands, pushes, reset); clock: wall clock (s) used
+    to measure the controller's step (and hence the realtime delay), inject a fake one for
+    deterministic tests; initial_tau: joint torques
     (N m) acting before the first torque arrives in realtime mode (default zero);
     fall_band: allowed base-height deviation (m); meta: extra metadata for the log.
     """
@@ -188,6 +208,8 @@ class Simulation:
         *,
         pushes: Sequence[Push] = (),
         callbacks: Sequence[TickCallback] = (),
+        observers: Sequence[TickObserver] = (),
+        live: LiveInput | None = None,
         clock: Callable[[], float] = time.perf_counter,
         initial_tau: NDArray[np.float64] | None = None,
         fall_band: float = FALL_BAND,
@@ -201,6 +223,9 @@ class Simulation:
             if not isinstance(p, Push):
                 raise SimError(f"pushes: expected cfmpc.sim.Push items, got {type(p).__name__}")
         self.callbacks = tuple(callbacks)
+        self.observers = tuple(observers)
+        self.live = live
+        self.live_events: list[dict[str, Any]] = []
         self.clock = clock
         self.fall_band = float(fall_band)
         self.extra_meta = dict(meta or {})
@@ -228,12 +253,7 @@ class Simulation:
         self._floor = robot.mj_floor_geom_id
         self._base = robot.mj_base_body_id
 
-        # pushes as step intervals [s0, s1)
-        self._push_steps = [
-            (round(p.start / self.dt), max(round(p.end / self.dt), round(p.start / self.dt) + 1))
-            for p in self.pushes
-        ]
-        self._push_events = sorted({s for iv in self._push_steps for s in iv})
+        self._schedule_pushes()
 
         tau0 = np.zeros(robot.nj) if initial_tau is None else np.asarray(initial_tau, float)
         if tau0.shape != (robot.nj,) or not np.all(np.isfinite(tau0)):
@@ -246,6 +266,57 @@ class Simulation:
         self.physics_calls = 0
 
     # ------------------------------------------------------------------ helpers
+
+    def _schedule_pushes(self) -> None:
+        """The pushes as physics-step intervals [s0, s1) and their sorted event steps."""
+        self._push_steps = [
+            (round(p.start / self.dt), max(round(p.end / self.dt), round(p.start / self.dt) + 1))
+            for p in self.pushes
+        ]
+        self._push_events = sorted({s for iv in self._push_steps for s in iv})
+
+    def _apply_live(
+        self, d: mujoco.MjData, cmd: LiveCommand, t: float, command: tuple[float, float, float]
+    ) -> tuple[tuple[float, float, float], bool]:
+        """Apply a live command at tick start t (s); the new commanded velocity and whether the
+        state was reset."""
+        if cmd.velocity is not None:
+            vel = tuple(float(x) for x in cmd.velocity)
+            if len(vel) != 3 or not all(math.isfinite(x) for x in vel):
+                raise _Stop("error", f"live input: velocity {cmd.velocity!r}: not 3 finite numbers")
+            if vel != command:
+                set_command = getattr(self.controller, "set_command", None)
+                if set_command is None:
+                    raise _Stop(
+                        "error",
+                        f"live input: {type(self.controller).__name__} has no "
+                        "set_command(vx, vy, wz) for velocity commands",
+                    )
+                try:
+                    set_command(*vel)
+                except Exception as exc:
+                    raise _Stop(
+                        "error", f"controller.set_command raised {_one_line(exc)}"
+                    ) from exc
+                command = (vel[0], vel[1], vel[2])
+                self.live_events.append({"t": t, "kind": "velocity", "value": list(vel)})
+        if cmd.pushes:
+            for p in cmd.pushes:
+                if not isinstance(p, Push):
+                    raise _Stop("error", f"live input: push {p!r} is not a cfmpc.sim.Push")
+                self.live_events.append({"t": t, "kind": "push", "value": p.to_dict()})
+            self.pushes = self.pushes + tuple(cmd.pushes)
+            self._schedule_pushes()
+        reset = bool(cmd.reset)
+        if reset:
+            d0, _ = initial_state(self.robot, self.model, self.cfg)
+            d.qpos[:], d.qvel[:] = d0.qpos, d0.qvel
+            d.act[:] = d0.act
+            d.qacc_warmstart[:] = 0.0
+            d.time = t
+            mujoco.mj_forward(self.model, d)
+            self.live_events.append({"t": t, "kind": "reset", "value": None})
+        return command, reset
 
     def _push_force(self, step: int) -> NDArray[np.float64]:
         f = np.zeros(3)
@@ -360,6 +431,8 @@ class Simulation:
         k, dt, n_total = self.steps_per_tick, self.dt, self.total_steps
         max_fail = cfg.controller.max_consecutive_failures
         fails = clipped_ticks = 0
+        tgt = cfg.target
+        command = (float(tgt.vx), float(tgt.vy), float(tgt.wz))
         ctrl_wall = reset_wall = 0.0
         wall0 = time.perf_counter()
         try:
@@ -383,6 +456,29 @@ class Simulation:
                 if self.step >= n_total:
                     break
                 t = self.step * dt
+                if self.live is not None:
+                    try:
+                        live_cmd = self.live.poll(t)
+                    except Exception as exc:
+                        raise _Stop(
+                            "error",
+                            f"live input {type(self.live).__name__} raised {_one_line(exc)}",
+                            traceback.format_exc(),
+                        ) from exc
+                    command, was_reset = self._apply_live(d, live_cmd, t, command)
+                    if was_reset:
+                        ctrl_now = self._ctrl_initial.copy()
+                        fails = 0
+                        try:
+                            self.controller.reset(
+                                t, mj_to_pin_q(d.qpos), mj_to_pin_v(d.qpos, d.qvel)
+                            )
+                        except Exception as exc:
+                            raise _Stop(
+                                "error",
+                                f"controller.reset raised {_one_line(exc)}",
+                                traceback.format_exc(),
+                            ) from exc
                 qpos, qvel = d.qpos.copy(), d.qvel.copy()
                 q, v = mj_to_pin_q(qpos), mj_to_pin_v(qpos, qvel)
                 contact = foot_contact_forces(self.model, d, self._floor, self._feet)
@@ -432,6 +528,7 @@ class Simulation:
                     push_force=push,
                     step_s=step_s,
                     result=res,
+                    command=command,
                 )
                 self._advance(rest, ctrl_now)
 
@@ -442,6 +539,20 @@ class Simulation:
                         f"{fails} consecutive failed solves (controller.max_consecutive_failures"
                         f" = {max_fail}) at t = {t:.3f} s",
                     )
+                if self.observers:
+                    info = TickInfo(
+                        model=self.model, data=d, t=t, t_now=self.step * dt, q=q, v=v,
+                        result=res, contact_force=contact, push_force=push, command=command,
+                    )  # fmt: skip
+                    for ob in self.observers:
+                        try:
+                            ob(info)
+                        except Exception as exc:
+                            raise _Stop(
+                                "error",
+                                f"observer {type(ob).__name__} raised {_one_line(exc)}",
+                                traceback.format_exc(),
+                            ) from exc
                 for cb in self.callbacks:
                     try:
                         cb(self.model, d, self.step * dt)
@@ -482,6 +593,8 @@ class Simulation:
                 physics_calls=self.physics_calls,
                 physics_us_per_step=1e6 * self.physics_wall_s / steps if steps else None,
                 loop_overhead_s=wall - ctrl_wall - self.physics_wall_s - reset_wall,
+                pushes=[p.to_dict() for p in self.pushes],
+                live_events=list(self.live_events),
             )
             log = rec.build()
             if out_dir is not None:
@@ -497,6 +610,8 @@ def simulate(
     out_dir: str | Path | None = None,
     pushes: Sequence[Push] = (),
     callbacks: Sequence[TickCallback] = (),
+    observers: Sequence[TickObserver] = (),
+    live: LiveInput | None = None,
     clock: Callable[[], float] = time.perf_counter,
     initial_tau: NDArray[np.float64] | None = None,
     fall_band: float = FALL_BAND,
@@ -510,6 +625,8 @@ def simulate(
         cfg,
         pushes=pushes,
         callbacks=callbacks,
+        observers=observers,
+        live=live,
         clock=clock,
         initial_tau=initial_tau,
         fall_band=fall_band,

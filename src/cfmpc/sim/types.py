@@ -9,7 +9,7 @@ imports numpy only, so controllers can import :class:`TickResult` cheaply.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -18,7 +18,18 @@ from numpy.typing import NDArray
 
 from cfmpc.errors import CfmpcError
 
-__all__ = ["TickResult", "ControllerLike", "TickCallback", "Push", "SimError", "pushes_from"]
+__all__ = [
+    "TickResult",
+    "ControllerLike",
+    "TickCallback",
+    "TickInfo",
+    "TickObserver",
+    "LiveCommand",
+    "LiveInput",
+    "Push",
+    "SimError",
+    "pushes_from",
+]
 
 
 class SimError(CfmpcError):
@@ -77,6 +88,53 @@ class TickCallback(Protocol):
 
     def __call__(self, model: Any, data: Any, t: float) -> None:
         """Observe the state at time t (s)."""
+        ...
+
+
+@dataclass(frozen=True)
+class TickInfo:
+    """What a :data:`TickObserver` sees after a tick: the MuJoCo model and data (at ``t_now``,
+    s), the tick's start time ``t`` (s), the measured Pinocchio state (q, v) the controller
+    saw, its :class:`TickResult`, the floor force on each foot (2, 3; world, N), the external
+    base force at the tick start (3,; world, N) and the commanded velocity (vx, vy in m/s,
+    base frame; wz in rad/s)."""
+
+    model: Any
+    data: Any
+    t: float
+    t_now: float
+    q: NDArray[np.float64]
+    v: NDArray[np.float64]
+    result: TickResult
+    contact_force: NDArray[np.float64]
+    push_force: NDArray[np.float64]
+    command: tuple[float, float, float]
+
+
+#: Observer called after every tick with a :class:`TickInfo`; it must not change the state.
+TickObserver = Callable[[TickInfo], None]
+
+
+@dataclass(frozen=True)
+class LiveCommand:
+    """Commands from a live input for the tick about to start.
+
+    velocity: new commanded base velocity (vx, vy in m/s, base frame; wz in rad/s), or None
+    for no change; pushes: external base forces to add to the run; reset: restart from the
+    initial state (simulated time runs on, the controller is reset).
+    """
+
+    velocity: tuple[float, float, float] | None = None
+    pushes: tuple[Push, ...] = ()
+    reset: bool = False
+
+
+class LiveInput(Protocol):
+    """A source of commands (keyboard, joystick) polled by the loop at every tick start,
+    outside the controller's timing."""
+
+    def poll(self, t: float) -> LiveCommand:
+        """Commands for the tick starting at simulated time t (s)."""
         ...
 
 

@@ -21,7 +21,7 @@ from cfmpc.errors import CfmpcError
 from cfmpc.robot import Robot, load_robot
 from cfmpc.sim.log import LOG_FILE, META_FILE, RunLog, json_safe
 from cfmpc.sim.loop import simulate
-from cfmpc.sim.types import ControllerLike, Push, TickCallback
+from cfmpc.sim.types import ControllerLike, LiveInput, Push, TickCallback, TickObserver
 
 __all__ = [
     "ControllerFactory",
@@ -79,6 +79,8 @@ def run_walk(
     robot: Robot | None = None,
     pushes: Sequence[Push] = (),
     callbacks: Sequence[TickCallback] = (),
+    observers: Sequence[TickObserver] = (),
+    live: LiveInput | None = None,
     json_path: str | Path | None = None,
     plots: bool = True,
     command_line: Sequence[str] | None = None,
@@ -86,7 +88,8 @@ def run_walk(
     """Simulate ``cfg`` and write the log, ``summary.json`` (also to ``json_path``) and plots.
 
     robot: default ``load_robot(cfg.sim.robot)``; controller_factory: default
-    :func:`load_controller_factory`. The log is saved even if the run stops on an error.
+    :func:`load_controller_factory`; callbacks, observers, live: as in
+    :class:`~cfmpc.sim.loop.Simulation`. The log is saved even if the run stops on an error.
     """
     from cfmpc.experiments.metrics import summarize
 
@@ -101,6 +104,8 @@ def run_walk(
         out_dir=out,
         pushes=pushes,
         callbacks=callbacks,
+        observers=observers,
+        live=live,
         command_line=command_line,
     )
     summary = summarize(log, cfg)
