@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import statistics
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,6 +31,7 @@ import numpy as np
 
 from cfmpc.config import Config
 from cfmpc.errors import ConfigError
+from cfmpc.progress import NO_PROGRESS, Progress
 
 __all__ = ["RecordedStates", "bench_variant", "format_report", "load_states", "record_states",
            "run_bench", "variant_configs", "write_json"]
@@ -59,13 +61,17 @@ def load_states(path: str | Path) -> RecordedStates:
                           str(path))
 
 
-def record_states(robot: Any, cfg: Config, duration: float) -> RecordedStates:
-    """Walk ``duration`` s with the configured controller and keep its tick states."""
+def record_states(robot: Any, cfg: Config, duration: float,
+                  progress: Progress = NO_PROGRESS) -> RecordedStates:
+    """Walk ``duration`` s with the configured controller and keep its tick states;
+    progress: a bar over simulated time."""
     from cfmpc.controller import Controller
     from cfmpc.sim.loop import simulate
 
     rec_cfg = cfg.replace_dotted({"sim.duration": float(duration)})
-    log = simulate(robot, Controller(robot, rec_cfg), rec_cfg)
+    with progress.bar("record walk", total=float(duration), unit="s", decimals=2) as bar:
+        callbacks = [progress.sim_time(bar)] if bar.enabled else []
+        log = simulate(robot, Controller(robot, rec_cfg), rec_cfg, callbacks=callbacks)
     n = int(log.n_ticks)
     return RecordedStates(np.asarray(log.t[:n]), np.asarray(log.q[:n]), np.asarray(log.v[:n]),
                           f"recorded walk of {log.t[n - 1] if n else 0:.2f} s ({log.outcome})")
@@ -90,9 +96,10 @@ def _stats_ms(values: list[float]) -> dict[str, float]:
             "mean_ms": float(a.mean())}
 
 
-def bench_variant(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1
-                  ) -> dict[str, Any]:
-    """Replay the states through one controller; timing statistics and the per-tick split."""
+def bench_variant(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1,
+                  on_tick: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """Replay the states through one controller; timing statistics and the per-tick split.
+    on_tick(done, total) after each tick, outside its timing (progress)."""
     from cfmpc.controller import Controller
 
     ctl = Controller(robot, cfg)
@@ -101,10 +108,14 @@ def bench_variant(robot: Any, cfg: Config, states: RecordedStates, repeats: int 
     sqp_iters: list[int] = []
     fallbacks = 0
     tb = ctl.builder
+    total, done = repeats * len(states.t), 0
     for rep in range(repeats):
         ctl.reset(float(states.t[0]), states.q[0], states.v[0])
         for i, (t, q, v) in enumerate(zip(states.t, states.q, states.v, strict=True)):
             res = ctl.step(float(t), q, v)
+            done += 1
+            if on_tick is not None:
+                on_tick(done, total)
             if rep == 0 and i == 0:
                 continue  # cold start
             w0 = time.perf_counter()
@@ -137,15 +148,20 @@ def bench_variant(robot: Any, cfg: Config, states: RecordedStates, repeats: int 
 
 
 def run_bench(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1,
-              variants: list[str] | None = None) -> dict[str, Any]:
+              variants: list[str] | None = None, progress: Progress = NO_PROGRESS
+              ) -> dict[str, Any]:
     """All variants on the same states; ``speedup_vs_wb_only`` = WB-only (same N) median over
-    the cascade median, ``speedup_vs_wb_only_same_T`` likewise for the same horizon length."""
+    the cascade median, ``speedup_vs_wb_only_same_T`` likewise for the same horizon length.
+    progress: one bar of ticks per variant."""
     cfgs = variant_configs(cfg)
     names = variants or list(cfgs)
     unknown = [n for n in names if n not in cfgs]
     if unknown:
         raise ConfigError(f"bench: unknown variant(s) {unknown}; known: {list(cfgs)}")
-    results = {name: bench_variant(robot, cfgs[name], states, repeats) for name in names}
+    results = {}
+    for name in names:
+        with progress.bar(name, total=repeats * len(states.t), unit="tick") as bar:
+            results[name] = bench_variant(robot, cfgs[name], states, repeats, bar.callback())
     out: dict[str, Any] = {"states": states.source, "ticks": int(len(states.t)),
                            "repeats": repeats, "variants": results}
     if "cascade" in results:

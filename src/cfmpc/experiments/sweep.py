@@ -80,6 +80,7 @@ from cfmpc.experiments.results import (
     row_key,
     summary_columns,
 )
+from cfmpc.progress import Progress
 
 __all__ = [
     "DEFAULT_INIT_Q_STD",
@@ -737,57 +738,24 @@ def execute_run(task: RunTask, walk_fn: WalkFn | None = None) -> dict[str, Any]:
 
 
 class _Progress:
-    """tqdm when it is installed, else a one-line ``\\r`` printer (one line per run off a tty)."""
+    """A bar of finished runs with the tally (:mod:`cfmpc.progress`: tqdm, on a terminal
+    only)."""
 
     def __init__(self, total: int, enabled: bool, stream: TextIO | None = None) -> None:
-        self.total, self.enabled = total, enabled and total > 0
-        self.stream = stream or sys.stderr
+        self.total = total
         self.done = 0
         self.counts: Counter[str] = Counter()
-        self.t0 = time.monotonic()
-        self._bar: Any = None
-        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        if self.enabled:
-            try:
-                from tqdm import tqdm  # optional; not a dependency
-            except ImportError:
-                pass
-            else:
-                self._bar = tqdm(total=total, file=self.stream, unit="run", dynamic_ncols=True)
+        progress = Progress.for_cli(quiet=not enabled or total <= 0, stream=stream)
+        self._bar = progress.bar("sweep", total=total, unit="run")
 
     def update(self, row: Mapping[str, Any], label: str) -> None:
         self.done += 1
         self.counts[str(row.get("status"))] += 1
-        if not self.enabled:
-            return
         tally = f"ok {self.counts['ok']} fell {self.counts['fell']} err {self.counts['error']}"
-        if self._bar is not None:
-            self._bar.set_postfix_str(tally, refresh=False)
-            self._bar.update(1)
-            return
-        elapsed = time.monotonic() - self.t0
-        eta = elapsed / self.done * (self.total - self.done)
-        line = (
-            f"[{self.done}/{self.total}] {100 * self.done / self.total:3.0f}%  {tally}  "
-            f"{_hms(elapsed)} elapsed, eta {_hms(eta)}  last: {label} {row.get('status')}"
-        )
-        if self._tty:
-            self.stream.write("\r\x1b[K" + line)
-        else:
-            self.stream.write(line + "\n")
-        self.stream.flush()
+        self._bar.advance(status=f"{tally}  last: {label} {row.get('status')}")
 
     def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
-        elif self.enabled and self._tty and self.done:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
-def _hms(seconds: float) -> str:
-    s = int(round(seconds))
-    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
+        self._bar.close()
 
 
 # --------------------------------------------------------------------------------------------
