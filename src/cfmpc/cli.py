@@ -18,6 +18,7 @@ __all__ = [
     "build_parser",
     "cmd_check_robot",
     "cmd_walk",
+    "cmd_replay",
     "WALK_OVERRIDES",
     "cmd_sweep",
     "cmd_plot",
@@ -209,8 +210,66 @@ def _add_walk(sub: argparse._SubParsersAction) -> None:
         help="push the base with force (N, world) from T for DUR (s); repeatable",
     )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    p.add_argument("--viewer", action="store_true", help="MuJoCo passive viewer (needs a display)")
+    p.add_argument(
+        "--viewer",
+        action="store_true",
+        help="MuJoCo passive viewer with the plan overlays and keyboard commands (arrows: vx / "
+        "wz, PgUp/PgDn: vy, Space: pause, Enter: push, Home/End: push direction, Ins/Del: "
+        "push size, F9: reset; needs a display)",
+    )
+    _add_video_args(p, spans=False)
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_walk)
+
+
+def _add_video_args(p: argparse.ArgumentParser, *, spans: bool) -> None:
+    """The video flags of `walk` and `replay` (spans: --speed, --from, --to)."""
+    p.add_argument(
+        "--video",
+        metavar="FILE",
+        required=spans,
+        help="render the run (from its log, after it) to FILE.mp4 or FILE.gif, headless",
+    )
+    p.add_argument("--fps", type=float, default=30.0, help="video frames per second (30)")
+    p.add_argument("--size", default="1280x720", metavar="WxH", help="video size (1280x720)")
+    p.add_argument(
+        "--camera",
+        default="track",
+        help="track | side | front | back | top, or AZ,EL,DIST (deg, deg, m); follows the base",
+    )
+    p.add_argument(
+        "--no-overlays", action="store_true", help="video without the plan, forces and text"
+    )
+    if spans:
+        p.add_argument("--speed", type=float, default=1.0, help="simulated s per video s (1)")
+        p.add_argument("--from", dest="t_from", type=float, metavar="T", help="start (s)")
+        p.add_argument("--to", dest="t_to", type=float, metavar="T", help="end (s)")
+
+
+def _video_options(args: argparse.Namespace):  # -> cfmpc.sim.video.VideoOptions
+    from cfmpc.sim.video import VideoOptions, check_output
+
+    check_output(args.video)
+    width, height = VideoOptions.parse_size(args.size)
+    return VideoOptions(
+        fps=args.fps,
+        width=width,
+        height=height,
+        speed=getattr(args, "speed", 1.0),
+        t_from=getattr(args, "t_from", None),
+        t_to=getattr(args, "t_to", None),
+        camera=args.camera,
+        overlays=not args.no_overlays,
+    )
+
+
+def _render_video(log, args: argparse.Namespace, options, robot, progress) -> str:
+    """Render the log's video; the line to print."""
+    from cfmpc.sim.video import render_log
+
+    with progress.bar("video", unit="frame") as bar:
+        stats = render_log(log, args.video, options, robot=robot, on_frame=bar.callback())
+    return f"  video: {stats.describe()}"
 
 
 def _walk_error(message: object) -> int:
@@ -225,9 +284,11 @@ def _fmt(x: object, spec: str) -> str:
 def cmd_walk(args: argparse.Namespace) -> int:
     """`cfmpc walk [flags]`: one MuJoCo walking run; exit 0 (completed) / 1 (not) / 2 (usage)."""
     from cfmpc.config import load_config
+    from cfmpc.progress import Progress
     from cfmpc.robot import load_robot
     from cfmpc.sim import Push, load_controller_factory, run_walk
-    from cfmpc.sim.viewer import open_viewer
+    from cfmpc.sim.render import gl_backend
+    from cfmpc.sim.viewer import open_interactive_viewer
     from cfmpc.sim.walk import default_out_dir
 
     flags = {k: v for k, v in vars(args).items() if k != "func"}
@@ -240,11 +301,16 @@ def cmd_walk(args: argparse.Namespace) -> int:
         pushes = [Push.parse(p) for p in args.push]
         robot = load_robot(cfg.sim.robot)
         factory = load_controller_factory()
+        video = _video_options(args) if args.video else None
+        if video is not None:
+            gl_backend()  # no OpenGL: fail before the run, not after it
     except CfmpcError as exc:
         return _walk_error(exc)
 
     out = default_out_dir() if args.out is None else args.out
-    viewer = open_viewer() if args.viewer else None
+    viewer = open_interactive_viewer(robot, cfg) if args.viewer else None
+    progress = Progress.for_cli(quiet=args.quiet)
+    bar = progress.bar("walk", total=cfg.sim.duration, unit="s", decimals=2)
     try:
         res = run_walk(
             cfg,
@@ -252,9 +318,15 @@ def cmd_walk(args: argparse.Namespace) -> int:
             controller_factory=factory,
             robot=robot,
             pushes=pushes,
-            callbacks=[viewer] if viewer is not None else [],
+            callbacks=[progress.sim_time(bar)] if bar.enabled else [],
+            observers=[viewer] if viewer is not None else [],
+            live=viewer,
             json_path=args.json,
             plots=not args.no_plots,
+        )
+        bar.close()
+        video_line = (
+            _render_video(res.log, args, video, robot, progress) if video is not None else None
         )
     except CfmpcError as exc:
         return _walk_error(exc)
@@ -269,6 +341,7 @@ def cmd_walk(args: argparse.Namespace) -> int:
             "for the traceback)"
         )
     finally:
+        bar.close()
         if viewer is not None:
             viewer.close()
 
@@ -299,7 +372,51 @@ def cmd_walk(args: argparse.Namespace) -> int:
     print(f"  summary: {res.summary_path}" + (f", {args.json}" if args.json else ""))
     if res.plot_paths:
         print(f"  plots: {res.plot_paths[0].parent}/ ({len(res.plot_paths)} PNG)")
+    if video_line is not None:
+        print(video_line)
     return 0 if s["outcome"] == "completed" else 1
+
+
+# ---------------------------------------------------------------------------------------------
+# replay
+
+
+def _add_replay(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "replay",
+        help="render a saved walk log to a video (headless)",
+        description="Re-render a `cfmpc walk` log (its folder or log.npz) to an MP4 or GIF with "
+        "the plan overlays, offscreen (MUJOCO_GL=egl, else osmesa). The default options give "
+        "the frames of `cfmpc walk --video`. Exit 0, or 2 with one line for bad input.",
+    )
+    p.add_argument("log", help="run folder or log.npz written by cfmpc walk")
+    _add_video_args(p, spans=True)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_replay)
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """`cfmpc replay LOG --video FILE`: exit 0, or 2 with one line for bad input."""
+    from cfmpc.progress import Progress
+    from cfmpc.sim.log import load_log
+    from cfmpc.sim.render import gl_backend
+    from cfmpc.sim.video import log_robot
+
+    prog = "cfmpc replay"
+    try:
+        options = _video_options(args)
+        log = load_log(args.log)
+        robot = log_robot(log)
+        gl_backend()
+        line = _render_video(log, args, options, robot, Progress.for_cli(quiet=args.quiet))
+    except CfmpcError as exc:
+        return _one_line_error(prog, exc)
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    print(f"{prog}: {args.log} ({log.n_ticks} ticks, {log.t_end:.2f} s, {log.outcome})")
+    print(line)
+    return 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -360,7 +477,7 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--retry-errors", action="store_true", help="rerun runs recorded as errors")
     p.add_argument("--dry-run", action="store_true", help="list the runs still to do and stop")
     p.add_argument("--list", action="store_true", help="list the presets and stop")
-    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
 
 
@@ -430,6 +547,7 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
                    help="subset of: cascade wb_only_same_n wb_only_same_T")
     p.add_argument("--sqp-iters", type=_positive_int, default=None, help="solver.max_iter")
     p.add_argument("--json", default=None, help="write the report as JSON here")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_bench)
 
 
@@ -437,16 +555,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """`cfmpc bench`: exit 0, or 2 with one line for bad input."""
     from cfmpc.config import load_config
     from cfmpc.experiments import bench
+    from cfmpc.progress import Progress
     from cfmpc.robot import load_robot
 
+    progress = Progress.for_cli(quiet=args.quiet)
     try:
         cfg = load_config(args.config)
         if args.sqp_iters is not None:
             cfg = cfg.replace_dotted({"solver.max_iter": args.sqp_iters}, "command line")
         robot = load_robot(cfg.sim.robot)
         states = (bench.load_states(args.log) if args.log is not None
-                  else bench.record_states(robot, cfg, args.record_duration))
-        report = bench.run_bench(robot, cfg, states, args.repeats, args.variants)
+                  else bench.record_states(robot, cfg, args.record_duration, progress))
+        report = bench.run_bench(robot, cfg, states, args.repeats, args.variants, progress)
     except CfmpcError as exc:
         return _one_line_error("cfmpc bench", exc)
     print(bench.format_report(report))
@@ -461,6 +581,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     _add_check_robot,
     _add_walk,
+    _add_replay,
     _add_sweep,
     _add_plot,
     _add_bench,
@@ -478,11 +599,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: MUJOCO_GL values that `import mujoco` accepts on Linux (any other makes it raise).
+_MUJOCO_GL_OK = ("", "disable", "disabled", "off", "false", "0", "enable", "enabled", "on",
+                 "true", "1", "glfw", "glx", "egl", "osmesa")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of `cfmpc`; returns the process exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help(sys.stderr)
+        return 2
+    gl = os.environ.get("MUJOCO_GL", "").lower().strip()
+    if sys.platform.startswith("linux") and gl not in _MUJOCO_GL_OK:
+        print(f"cfmpc {args.command}: error: MUJOCO_GL={gl}: not a MuJoCo OpenGL backend "
+              "(egl, osmesa, glfw)", file=sys.stderr)
         return 2
     return int(args.func(args))

@@ -103,3 +103,36 @@ def test_every_walk_flag_maps_to_a_config_key(base_cfg):
     default = build_parser().parse_args(["walk"])
     assert all(getattr(default, dest) is None for dest in WALK_OVERRIDES)
     assert build_parser().parse_args(["check-robot"]).command == "check-robot"
+
+
+class _Terminal:
+    """A stderr that claims to be a terminal."""
+
+    def __init__(self) -> None:
+        self.parts: list[str] = []
+
+    def write(self, text: str) -> int:
+        self.parts.append(text)
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+    def isatty(self) -> bool:
+        return True
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_walk_progress_bar_on_a_terminal_unless_quiet(monkeypatch, tmp_path, quiet):
+    fake = types.ModuleType("cfmpc.controller")
+    fake.make_controller = _stand  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "cfmpc.controller", fake)
+    term = _Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    argv = ["walk", "--duration", "0.2", "--out", str(tmp_path / "o"), "--no-plots"]
+    assert main(argv + (["--quiet"] if quiet else [])) == 0
+    text = "".join(term.parts)
+    if quiet:
+        assert text == ""
+    else:
+        assert "walk" in text and "0.20/0.20 s" in text

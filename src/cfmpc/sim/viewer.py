@@ -1,12 +1,39 @@
-"""MuJoCo passive viewer as a tick callback (a consumer of the loop, never part of its logic)."""
+"""MuJoCo passive viewer as a consumer of the loop (a tick observer and a live input), never
+part of its logic.
+
+:class:`ViewerCallback` only shows the state. :class:`InteractiveViewer` adds the plan
+overlays of :mod:`cfmpc.sim.overlay` (in the viewer's ``user_scn``), a text line and the
+keyboard commands of :class:`cfmpc.sim.keys.KeyCommands`, which the loop polls at every tick
+start (velocity commands go to the controller's ``set_command``). While paused, the observer
+keeps the window alive and the simulation waits; none of it is inside the controller's timing.
+"""
 
 from __future__ import annotations
 
+import collections
 import os
 import time
+from collections.abc import Callable
 from typing import Any
 
-__all__ = ["display_available", "ViewerCallback", "open_viewer"]
+import numpy as np
+
+from cfmpc.config import Config
+from cfmpc.robot import Robot
+from cfmpc.sim.keys import KeyCommands
+from cfmpc.sim.overlay import OverlayStyle, PlanOverlay, draw_plan, heading_velocity, status_text
+from cfmpc.sim.types import LiveCommand, TickInfo
+
+__all__ = [
+    "display_available",
+    "InteractiveViewer",
+    "ViewerCallback",
+    "open_interactive_viewer",
+    "open_viewer",
+]
+
+_WINDOW = 0.5  # s: trailing mean of the measured velocity in the text line
+_PAUSE_POLL = 0.03  # s: window refresh while paused
 
 
 def display_available() -> tuple[bool, str]:
@@ -17,6 +44,12 @@ def display_available() -> tuple[bool, str]:
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         return False, "no DISPLAY"
     return True, ""
+
+
+def _launch_passive(model: Any, data: Any, key_callback: Callable[[int], None] | None) -> Any:
+    import mujoco.viewer
+
+    return mujoco.viewer.launch_passive(model, data, key_callback=key_callback)
 
 
 class ViewerCallback:
@@ -39,9 +72,7 @@ class ViewerCallback:
         if self._closed:
             return
         if self._viewer is None:
-            import mujoco.viewer
-
-            self._viewer = mujoco.viewer.launch_passive(model, data)
+            self._viewer = _launch_passive(model, data, None)
             self._t0_wall, self._t0_sim = time.perf_counter(), t
         if not self._viewer.is_running():
             self.close()
@@ -60,6 +91,109 @@ class ViewerCallback:
             self._viewer = None
 
 
+class InteractiveViewer:
+    """Passive viewer with the plan overlays, a text line and keyboard commands.
+
+    Pass it to the loop both as an observer and as the live input
+    (``simulate(..., observers=[v], live=v)``). keys: the command state (default: starting at
+    the config's target velocity); pace: no faster than simulated time; launch:
+    ``(model, data, key_callback) -> handle`` (default ``mujoco.viewer.launch_passive``;
+    injectable for tests). Closing the window stops the drawing, not the run.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        cfg: Config,
+        *,
+        keys: KeyCommands | None = None,
+        pace: bool = True,
+        style: OverlayStyle | None = None,
+        launch: Callable[[Any, Any, Callable[[int], None] | None], Any] | None = None,
+    ) -> None:
+        tgt = cfg.target
+        self.keys = keys or KeyCommands(tgt.vx, tgt.vy, tgt.wz)
+        self.overlay = PlanOverlay(robot, cfg)
+        self.pace = pace
+        self.style = style
+        self._launch = launch or _launch_passive
+        self._viewer: Any = None
+        self._closed = False
+        self._yaw = 0.0
+        self._t0_wall = self._t0_sim = 0.0
+        self._vel: collections.deque[tuple[float, np.ndarray]] = collections.deque()
+        self.fallbacks = 0
+        self.last_text = ""
+
+    # ------------------------------------------------------------------ live input
+    def poll(self, t: float) -> LiveCommand:
+        """The keyboard's commands for the tick at t (s); pushes in the current heading."""
+        return self.keys.poll(t, self._yaw)
+
+    # ------------------------------------------------------------------ observer
+    def _text(self, info: TickInfo) -> str:
+        d = info.data
+        self._vel.append((info.t, heading_velocity(d.qpos, d.qvel)[0]))
+        while self._vel and self._vel[0][0] <= info.t - _WINDOW:
+            self._vel.popleft()
+        meas = np.mean([v for _, v in self._vel], axis=0)
+        self.fallbacks += 0 if info.result.ok else 1
+        return status_text(info.t, info.command, meas, 1e3 * float(info.result.solve_s),
+                           self.fallbacks, self.keys.status())
+
+    def __call__(self, info: TickInfo) -> None:
+        """Draw the tick's plan and text, sync the window, pace, wait while paused."""
+        q = info.q
+        x, y, z, w = (float(a) for a in q[3:7])
+        self._yaw = float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+        self.last_text = self._text(info)
+        if self._closed:
+            return
+        if self._viewer is None:
+            self._viewer = self._launch(info.model, info.data, self.keys.press)
+            self._t0_wall, self._t0_sim = time.perf_counter(), info.t_now
+        if not self._viewer.is_running():
+            self.close()
+            return
+        geo = self.overlay.geometry(info.t, q, info.result.predicted, info.contact_force,
+                                    info.push_force)
+        self._draw(geo)
+        self._viewer.sync()
+        if self.pace:
+            lag = (info.t_now - self._t0_sim) - (time.perf_counter() - self._t0_wall)
+            if lag > 0:
+                time.sleep(lag)
+        paused_at = None
+        while self.keys.paused and self._viewer is not None and self._viewer.is_running():
+            paused_at = paused_at or time.perf_counter()
+            self._draw(geo)  # shows the push preview as it changes
+            self._viewer.sync()
+            time.sleep(_PAUSE_POLL)
+        if paused_at is not None:  # pacing resumes from here
+            self._t0_wall += time.perf_counter() - paused_at
+
+    def _draw(self, geo: Any) -> None:
+        import mujoco
+
+        v = self._viewer
+        with v.lock():
+            scn = v.user_scn
+            scn.ngeom = 0
+            draw_plan(scn, geo, self.style, push_preview=self.keys.push_force(self._yaw))
+        font = mujoco.mjtFontScale.mjFONTSCALE_150
+        v.set_texts([
+            (font, mujoco.mjtGridPos.mjGRID_TOPLEFT, self.last_text, ""),
+            (font, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT, *self.keys.help()),
+        ])  # fmt: skip
+
+    def close(self) -> None:
+        """Close the window (idempotent)."""
+        self._closed = True
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+
 def open_viewer(pace: bool = True) -> ViewerCallback | None:
     """A viewer callback, or None (with a one-line notice on stdout) when there is no display."""
     ok, why = display_available()
@@ -67,3 +201,14 @@ def open_viewer(pace: bool = True) -> ViewerCallback | None:
         print(f"viewer: {why}; running headless")
         return None
     return ViewerCallback(pace=pace)
+
+
+def open_interactive_viewer(
+    robot: Robot, cfg: Config, pace: bool = True
+) -> InteractiveViewer | None:
+    """An interactive viewer, or None (with a one-line notice on stdout) without a display."""
+    ok, why = display_available()
+    if not ok:
+        print(f"viewer: {why}; running headless")
+        return None
+    return InteractiveViewer(robot, cfg, pace=pace)
