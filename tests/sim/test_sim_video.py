@@ -84,7 +84,7 @@ def test_overlays_are_drawn_at_the_footholds(walk_video):
         holds = [geo.srb_feet[run, s].mean(axis=0)
                  for s in range(2) for run in _contact_runs(geo.srb_contact[:, s])]
         assert holds, "no planned contact in the SRB phase"
-        pix = frames.renderer.project(np.array(holds))
+        pix = frames.project(np.array(holds))
     finally:
         frames.close()
 

@@ -204,7 +204,7 @@ class CameraView:
 
 #: Camera presets of ``--camera``.
 CAMERAS: dict[str, CameraView] = {
-    "track": CameraView(120.0, -14.0, 2.2),
+    "track": CameraView(125.0, -15.0, 2.0, 0.55),
     "side": CameraView(90.0, -6.0, 2.4),
     "front": CameraView(180.0, -8.0, 2.4),
     "back": CameraView(0.0, -10.0, 2.4),

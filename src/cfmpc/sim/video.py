@@ -8,7 +8,8 @@ only on its time: ``cfmpc replay LOG --video`` of a walk's log gives the frames 
 ``cfmpc walk --video``. The camera looks at the base position averaged over +-0.5 s of the
 log (a steady picture through the gait's sway). Text line: time, commanded velocity, measured
 velocity (heading frame, mean over the last 0.5 s), the tick's solve time and the fallbacks so
-far.
+far. Videos narrower than 1280 px are rendered at the smallest integer multiple of their size
+that is at least 1280 px wide and scaled down (same picture at every size).
 
 Encoders: ``.mp4`` through imageio-ffmpeg (the optional extra ``video``: its wheel carries an
 ffmpeg binary), H.264 yuv420p; ``.gif`` through Pillow.
@@ -58,6 +59,8 @@ LEGEND = (
     "yellow\ncyan\nmagenta\ngreen\nred",
 )
 _WINDOW = 0.5  # s: camera smoothing (centred) and measured-velocity mean (trailing)
+_LAYOUT_WIDTH = 1280  # px: smaller videos are rendered at a multiple of their size and scaled
+# down, so text and overlays keep their proportions
 
 
 class VideoError(CfmpcError):
@@ -193,12 +196,14 @@ class LogFrames:
         self.view = CameraView.parse(self.options.camera)
         self.times, self.ticks = frame_ticks(log, self.options)
         o = self.options
-        self.model = render_model(self.robot, o.width, o.height)
+        self.scale = max(1, math.ceil(_LAYOUT_WIDTH / int(o.width)))
+        rw, rh = self.scale * int(o.width), self.scale * int(o.height)
+        self.model = render_model(self.robot, rw, rh)
         self.data = mujoco.MjData(self.model)
         self.overlay = PlanOverlay(self.robot, self.cfg)
         self._lookat = self._smoothed_base()
         self._measured, self._fallbacks = self._status_arrays()
-        self.renderer = OffscreenRenderer(self.model, o.width, o.height, backend=backend)
+        self.renderer = OffscreenRenderer(self.model, rw, rh, backend=backend)
 
     def __len__(self) -> int:
         return int(self.times.size)
@@ -229,6 +234,19 @@ class LogFrames:
 
     def render(self, f: int, *, overlays: bool | None = None) -> NDArray[np.uint8]:
         """Frame f (height, width, 3), top row first; overlays: default the options'."""
+        img = self._render(f, overlays)
+        if self.scale == 1:
+            return img
+        from PIL import Image
+
+        size = (int(self.options.width), int(self.options.height))
+        return np.asarray(Image.fromarray(np.ascontiguousarray(img)).resize(size, Image.BOX))
+
+    def project(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Pixel coordinates (k, 2: column, row) of world points (k, 3) in the last frame."""
+        return self.renderer.project(points) / self.scale
+
+    def _render(self, f: int, overlays: bool | None) -> NDArray[np.uint8]:
         i = int(self.ticks[f])
         log, d = self.log, self.data
         d.qpos[:] = log.qpos[i]
