@@ -11,7 +11,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.cfmpc-installed
 ARGS ?=
 
-.PHONY: setup walk check-robot test lint bench clean
+.PHONY: setup walk media check-robot test lint bench clean
 
 setup: $(STAMP)
 
@@ -24,6 +24,11 @@ $(STAMP): pyproject.toml CMakeLists.txt $(wildcard src/cfmpc/solver/csrc/*.c src
 walk: setup
 	$(VENV)/bin/cfmpc walk --out out/walk $(ARGS)
 	@echo "plots: out/walk/plots/  log: out/walk/log.npz  summary: out/walk/summary.json"
+
+# the README's animation: the default walk, rendered headless by the project's own command
+media: setup
+	$(VENV)/bin/cfmpc walk --out out/walk --no-plots --quiet --video docs/media/walk.gif \
+		--size 640x360 --fps 10 $(ARGS)
 
 check-robot: setup
 	$(VENV)/bin/cfmpc check-robot $(ARGS)

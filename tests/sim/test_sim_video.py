@@ -195,3 +195,14 @@ def test_gif_of_a_stand_log(stand_log, tmp_path):
     with Image.open(tmp_path / "s.gif") as img:
         assert img.size == (96, 64) and img.n_frames == 5
     assert not list(tmp_path.glob(".*partial*"))
+
+
+def test_mp4_without_the_video_extra_is_one_clear_error(monkeypatch, tmp_path):
+    import sys
+
+    from cfmpc.sim.video import check_output
+
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # import fails
+    with pytest.raises(VideoError, match=r"pip install 'cfmpc\[video\]'"):
+        check_output(tmp_path / "a.mp4")
+    assert check_output(tmp_path / "a.gif").suffix == ".gif"  # Pillow only

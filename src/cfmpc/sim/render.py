@@ -134,8 +134,9 @@ def render_model(
     robot: Robot, width: int = 1280, height: int = 720, robot_alpha: float = 0.6
 ) -> mujoco.MjModel:
     """The robot's model with picture-only visuals: a 0.5 m checker floor, a sky gradient,
-    a directional light, the robot's geoms at opacity ``robot_alpha`` (so the plan drawn
-    inside the feet and the pelvis shows) and an offscreen buffer of width x height pixels."""
+    a directional light, coarser round geoms, the robot's geoms at opacity ``robot_alpha``
+    (so the plan drawn inside the feet and the pelvis shows) and an offscreen buffer of
+    width x height pixels."""
     spec = robot.make_mj_spec()
     spec.add_texture(
         name="cfmpc_floor", type=mujoco.mjtTexture.mjTEXTURE_2D,
@@ -166,6 +167,10 @@ def render_model(
     ref = robot.mj_model
     if (model.nq, model.nv, model.nbody, model.ngeom) != (ref.nq, ref.nv, ref.nbody, ref.ngeom):
         raise RenderError(f"{robot.desc.xml_path}: the picture model differs from the robot's")
+    # coarser spheres and capsules than MuJoCo's 28 x 16 (the same picture at 720p, ~20 % less
+    # time on software GL, mostly for the overlay's many small spheres)
+    model.vis.quality.numslices = 16
+    model.vis.quality.numstacks = 8
     model.vis.headlight.ambient[:] = 0.35
     model.vis.headlight.diffuse[:] = 0.45
     model.vis.global_.offwidth = max(int(width), int(model.vis.global_.offwidth))
