@@ -414,6 +414,11 @@ def cmd_replay(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # one line, no traceback
+        if os.environ.get("CFMPC_TRACEBACK"):
+            raise
+        return _one_line_error(prog, f"{args.log}: internal error: {type(exc).__name__}: {exc} "
+                               "(set CFMPC_TRACEBACK=1 for the traceback)")
     print(f"{prog}: {args.log} ({log.n_ticks} ticks, {log.t_end:.2f} s, {log.outcome})")
     print(line)
     return 0
@@ -481,7 +486,7 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_sweep)
 
 
-def _one_line_error(prog: str, exc: BaseException) -> int:
+def _one_line_error(prog: str, exc: object) -> int:
     print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
     return 2
 
