@@ -67,3 +67,21 @@ def test_walks_two_seconds(robot, tmp_path):
     assert s["distance_m"] > 0.3  # 0.3 m/s after 0.1 s of double support
     assert np.all(np.abs(log.q[:, 2] - robot.q_stand[2]) < 0.10)
     assert s["fallbacks"] == 0
+
+
+def test_set_command_reaches_the_references(robot):
+    controller = Controller(robot, load_config())
+    tb = controller.references
+    cfg_target = controller.cfg.target
+    n = controller.n_wb + controller.n_srb + 1
+    controller.set_command(0.1, -0.05, 0.3)
+    ref = tb.sampler.sample(0.25)
+    np.testing.assert_array_equal(ref.base_vel[:, [0, 1, 5]], np.tile([0.1, -0.05, 0.3], (n, 1)))
+    assert ref.base_yaw[-1] > 0
+    lin = controller.linearization
+    lin.wb_params(robot.q_stand, np.zeros(robot.nv))
+    tick = tb.tick(0.25, robot.q_stand, np.zeros(robot.nv), lin.jc)
+    assert tick.gait.base_vel[0, 0] == 0.1
+    controller.set_command(cfg_target.vx, cfg_target.vy, cfg_target.wz)
+    ref = tb.sampler.sample(0.25)
+    assert ref.base_vel[0, 0] == cfg_target.vx and ref.base_yaw[-1] == 0
