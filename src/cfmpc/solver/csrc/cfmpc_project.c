@@ -1,0 +1,660 @@
+/* Exact eigenvalue-clipping projection A -> V max(L, eps) V^T, see cfmpc_project.h.
+ *
+ * Steps, per connected component of the nonzero pattern of A (the projection of a
+ * block-diagonal matrix is the block-diagonal of the projections):
+ *   1x1 block: a = max(a, eps);
+ *   some diagonal >= eps and a Cholesky factorization of B - eps I succeeds: B >= eps I,
+ *     nothing to do;
+ *   otherwise: Householder tridiagonalization B = Q T Q^T, eigenvalues of T by implicit QL
+ *     (no vectors), and k = #{l < eps}. Then either the k eigenvectors of the small
+ *     eigenvalues (B' = B + sum (eps - l) v v^T) or, when k > m / 2, the m - k others
+ *     (B' = eps I + sum (l - eps) v v^T) are computed by inverse iteration on T
+ *     (orthogonalised inside clusters) and transformed back with the reflectors.
+ * All results are staged in the workspace and written to A only after every component has
+ * succeeded, so a failure leaves A symmetrised but otherwise as it was. */
+#include "cfmpc_project.h"
+
+#include <float.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#define ULP DBL_EPSILON            /* 2^-52 */
+#define DEFAULT_SWEEPS 30          /* QL iterations allowed per eigenvalue */
+#define INVIT_MAX_ITS 5            /* inverse iteration solves per vector */
+#define INVIT_EXTRA 2              /* solves after the growth test first passes */
+#define CLUSTER_RTOL 1e-3          /* eigenvalues closer than this * ||T||_1: one cluster */
+
+enum { MODE_LIFT = 0, MODE_COMPLEMENT = 1 };
+
+/* Workspace views for problem size n (the layout depends on n only, not on n_max). */
+typedef struct {
+    double *W;     /* n*n: copy of one component (Cholesky test, then reflectors) */
+    double *U;     /* n*n: staged update columns of all components */
+    double *d;     /* n: diagonal of T (scaled) */
+    double *e;     /* n: off-diagonal of T (scaled), e[i] couples i and i+1 */
+    double *tau;   /* n: reflector factors */
+    double *p;     /* n: symv result / scratch */
+    double *lam;   /* n: eigenvalues of T (per unreduced block) */
+    double *escr;  /* n: QL scratch */
+    double *sel;   /* n: selected eigenvalues of one block, ascending */
+    double *x;     /* n: inverse iteration vector */
+    double *u0, *u1, *u2, *lm; /* n each: LU factors of T - sigma I */
+    int *comp;     /* n: component of each index */
+    int *queue;    /* n: BFS queue */
+    int *members;  /* n: indices sorted by component, ascending inside each */
+    int *start;    /* n+1: component c is members[start[c] .. start[c+1]) */
+    int *piv;      /* n: row interchanges of the tridiagonal LU */
+    int *st_comp;  /* n: staged components: component index, */
+    int *st_off;   /* n:   offset of its columns in U, */
+    int *st_kv;    /* n:   number of columns, */
+    int *st_mode;  /* n:   MODE_LIFT or MODE_COMPLEMENT */
+} work_t;
+
+enum { N_DOUBLE_VECS = 14, N_INT_VECS = 9 };
+
+static size_t work_bytes(int n)
+{
+    size_t nn = (size_t)n;
+    return (2 * nn * nn + N_DOUBLE_VECS * nn) * sizeof(double) +
+           (N_INT_VECS * nn + 1) * sizeof(int);
+}
+
+size_t cfmpc_project_work_size(int n_max)
+{
+    if (n_max < 0) return 0;
+    return work_bytes(n_max) + 16;
+}
+
+static void work_layout(int n, void *raw, work_t *w)
+{
+    double *dp = (double *)raw;
+    size_t nn = (size_t)n;
+    w->W = dp;
+    dp += nn * nn;
+    w->U = dp;
+    dp += nn * nn;
+    double **vecs[N_DOUBLE_VECS] = {&w->d,   &w->e,    &w->tau, &w->p,  &w->lam,
+                                    &w->escr, &w->sel, &w->x,   &w->u0, &w->u1,
+                                    &w->u2,  &w->lm,   NULL,    NULL};
+    for (int i = 0; i < N_DOUBLE_VECS; i++) {
+        if (vecs[i]) *vecs[i] = dp;
+        dp += nn;
+    }
+    int *ip = (int *)dp;
+    int **ivecs[N_INT_VECS] = {&w->comp,    &w->queue,  &w->members, &w->piv,  &w->st_comp,
+                               &w->st_off,  &w->st_kv,  &w->st_mode, &w->start};
+    for (int i = 0; i < N_INT_VECS; i++) {
+        *ivecs[i] = ip;
+        ip += nn;
+    }
+}
+
+/* ---------------------------------------------------------------------------------- */
+/* Pattern: connected components of the graph with an edge i-j for every a_ij != 0.     */
+
+/* Fills members/start; A must already be symmetric. Returns the number of components. */
+static int find_components(int n, const double *A, int lda, work_t *w)
+{
+    int *comp = w->comp, *queue = w->queue;
+    for (int i = 0; i < n; i++) comp[i] = -1;
+    int nc = 0;
+    for (int s = 0; s < n; s++) {
+        if (comp[s] >= 0) continue;
+        int head = 0, tail = 0;
+        comp[s] = nc;
+        queue[tail++] = s;
+        while (head < tail) {
+            int i = queue[head++];
+            const double *col = A + (size_t)i * lda;
+            for (int j = 0; j < n; j++) {
+                if (comp[j] < 0 && col[j] != 0.0) {
+                    comp[j] = nc;
+                    queue[tail++] = j;
+                }
+            }
+        }
+        nc++;
+    }
+    /* Counting sort by component keeps the indices ascending inside each component. */
+    int *start = w->start;
+    for (int c = 0; c <= nc; c++) start[c] = 0;
+    for (int i = 0; i < n; i++) start[comp[i] + 1]++;
+    for (int c = 0; c < nc; c++) start[c + 1] += start[c];
+    int *fill = queue; /* reused as the running insertion position */
+    for (int c = 0; c < nc; c++) fill[c] = start[c];
+    for (int i = 0; i < n; i++) w->members[fill[comp[i]]++] = i;
+    return nc;
+}
+
+/* ---------------------------------------------------------------------------------- */
+/* Dense kernels on an m x m column-major lower triangle (leading dimension m).         */
+
+static void gather_lower(int m, const int *idx, const double *A, int lda, double *B)
+{
+    for (int b = 0; b < m; b++) {
+        const double *col = A + (size_t)idx[b] * lda;
+        double *out = B + (size_t)b * m;
+        for (int a = b; a < m; a++) out[a] = col[idx[a]];
+    }
+}
+
+/* Cholesky factorization of B - shift I in place (left-looking). Returns 1 if every
+ * pivot is positive, i.e. B - shift I is positive definite up to round-off. */
+static int cholesky_shifted(int m, double *B, double shift)
+{
+    for (int j = 0; j < m; j++) {
+        double *cj = B + (size_t)j * m;
+        cj[j] -= shift;
+        for (int k = 0; k < j; k++) {
+            const double *ck = B + (size_t)k * m;
+            const double ljk = ck[j];
+            for (int i = j; i < m; i++) cj[i] -= ljk * ck[i];
+        }
+        const double pivot = cj[j];
+        if (!(pivot > 0.0)) return 0;
+        const double r = sqrt(pivot), inv = 1.0 / r;
+        cj[j] = r;
+        for (int i = j + 1; i < m; i++) cj[i] *= inv;
+    }
+    return 1;
+}
+
+/* Householder reflector H = I - tau v v^T, v[0] = 1, with H x = beta e_1 (x of length
+ * len >= 2). v[1:] overwrites x[1:], x[0] is set to 1. Returns tau, stores beta. */
+static double make_reflector(int len, double *x, double *beta_out)
+{
+    double alpha = x[0], sigma = 0.0;
+    for (int t = 1; t < len; t++) sigma += x[t] * x[t];
+    double s2 = alpha * alpha + sigma;
+    double scale = 1.0;
+    if (!(s2 > 1e-290 && s2 < 1e290)) {
+        /* Rare: entries near under- or overflow; redo the norms on a scaled copy. */
+        double mx = 0.0;
+        for (int t = 0; t < len; t++) mx = fmax(mx, fabs(x[t]));
+        if (mx == 0.0) {
+            *beta_out = 0.0;
+            x[0] = 1.0;
+            return 0.0;
+        }
+        scale = mx;
+        double inv = 1.0 / mx;
+        alpha *= inv;
+        sigma = 0.0;
+        for (int t = 1; t < len; t++) {
+            double y = x[t] * inv;
+            sigma += y * y;
+        }
+        s2 = alpha * alpha + sigma;
+    }
+    if (sigma == 0.0) {
+        /* Already a multiple of e_1 (entries below are zero or negligible). */
+        *beta_out = x[0];
+        for (int t = 1; t < len; t++) x[t] = 0.0;
+        x[0] = 1.0;
+        return 0.0;
+    }
+    const double norm = sqrt(s2);
+    const double beta = alpha >= 0.0 ? -norm : norm; /* in scaled units */
+    const double tau = (beta - alpha) / beta;
+    const double f = 1.0 / ((alpha - beta) * scale);
+    for (int t = 1; t < len; t++) x[t] *= f;
+    x[0] = 1.0;
+    *beta_out = beta * scale;
+    return tau;
+}
+
+/* Reduces the lower triangle of B (m x m) to tridiagonal T = Q^T B Q: diagonal d,
+ * off-diagonal e (e[i] couples i and i+1), reflectors stored below the subdiagonal with
+ * their unit first entry explicit: v_i = B[i+1:, i], H_i = I - tau[i] v_i v_i^T,
+ * Q = H_0 H_1 ... H_{m-3}. p is scratch of length m. */
+static void tridiagonalize(int m, double *B, double *d, double *e, double *tau, double *p)
+{
+    for (int i = 0; i + 2 < m; i++) {
+        const int len = m - i - 1;
+        double *v = B + (size_t)i * m + i + 1;
+        d[i] = B[(size_t)i * m + i];
+        double beta;
+        const double t = make_reflector(len, v, &beta);
+        e[i] = beta;
+        tau[i] = t;
+        if (t == 0.0) continue;
+        double *A22 = B + (size_t)(i + 1) * m + (i + 1); /* A22[r + c*m], r >= c */
+        /* p = t * A22 * v (symmetric, lower triangle) */
+        for (int r = 0; r < len; r++) p[r] = 0.0;
+        for (int c = 0; c < len; c++) {
+            const double *col = A22 + (size_t)c * m;
+            const double vc = v[c];
+            double acc = col[c] * vc;
+            for (int r = c + 1; r < len; r++) {
+                p[r] += col[r] * vc;
+                acc += col[r] * v[r];
+            }
+            p[c] += acc;
+        }
+        double pv = 0.0;
+        for (int r = 0; r < len; r++) {
+            p[r] *= t;
+            pv += p[r] * v[r];
+        }
+        /* w = p - (t/2)(p.v) v ; A22 -= v w^T + w v^T */
+        const double k = -0.5 * t * pv;
+        for (int r = 0; r < len; r++) p[r] += k * v[r];
+        for (int c = 0; c < len; c++) {
+            double *col = A22 + (size_t)c * m;
+            const double vc = v[c], wc = p[c];
+            for (int r = c; r < len; r++) col[r] -= v[r] * wc + p[r] * vc;
+        }
+    }
+    if (m >= 2) {
+        d[m - 2] = B[(size_t)(m - 2) * m + (m - 2)];
+        e[m - 2] = B[(size_t)(m - 2) * m + (m - 1)];
+        tau[m - 2] = 0.0;
+    }
+    d[m - 1] = B[(size_t)(m - 1) * m + (m - 1)];
+    e[m - 1] = 0.0;
+    tau[m - 1] = 0.0;
+}
+
+/* Z (m x k, leading dimension m) <- Q Z with the reflectors left by tridiagonalize. */
+static void apply_q(int m, const double *B, const double *tau, int k, double *Z)
+{
+    for (int i = m - 3; i >= 0; i--) {
+        const double t = tau[i];
+        if (t == 0.0) continue;
+        const int len = m - i - 1;
+        const double *v = B + (size_t)i * m + i + 1;
+        for (int j = 0; j < k; j++) {
+            double *z = Z + (size_t)j * m + i + 1;
+            double s = 0.0;
+            for (int r = 0; r < len; r++) s += v[r] * z[r];
+            s *= t;
+            for (int r = 0; r < len; r++) z[r] -= s * v[r];
+        }
+    }
+}
+
+/* ---------------------------------------------------------------------------------- */
+/* Symmetric tridiagonal kernels (one unreduced block, values scaled to ||T|| ~ 1).      */
+
+/* Eigenvalues of the n x n tridiagonal (d, e) by implicit QL with Wilkinson shifts; d is
+ * overwritten by them (unordered), e (length n, e[n-1] scratch) is destroyed.
+ * Off-diagonals below tol count as zero. Returns 0, or -1 if the budget of max_sweeps * n
+ * QL iterations is exhausted. */
+static int ql_eigenvalues(int n, double *d, double *e, double tol, int max_sweeps)
+{
+    long budget = (long)max_sweeps * n;
+    e[n - 1] = 0.0;
+    for (int l = 0; l < n; l++) {
+        for (;;) {
+            int m = l;
+            while (m < n - 1 && fabs(e[m]) > tol) m++;
+            if (m == l) break;
+            if (budget-- <= 0) return -1;
+            /* Wilkinson shift from the leading 2x2 block; g = d[m] - shift */
+            double g = (d[l + 1] - d[l]) / (2.0 * e[l]);
+            double r = sqrt(g * g + 1.0);
+            g = d[m] - d[l] + e[l] / (g + copysign(r, g));
+            double s = 1.0, c = 1.0, p = 0.0;
+            int i;
+            for (i = m - 1; i >= l; i--) {
+                const double f = s * e[i], b = c * e[i];
+                r = sqrt(f * f + g * g);
+                e[i + 1] = r;
+                if (r == 0.0) { /* underflow: the chase is over, deflate at i+1 */
+                    d[i + 1] -= p;
+                    e[m] = 0.0;
+                    break;
+                }
+                s = f / r;
+                c = g / r;
+                g = d[i + 1] - p;
+                r = (d[i] - g) * s + 2.0 * c * b;
+                p = s * r;
+                d[i + 1] = g + p;
+                g = c * r - b;
+            }
+            if (i >= l) continue;
+            d[l] -= p;
+            e[l] = g;
+            e[m] = 0.0;
+        }
+    }
+    return 0;
+}
+
+/* LU factorization with partial pivoting of T - sigma I (n x n tridiagonal, n >= 2):
+ * U has diagonals u0, u1, u2; multipliers lm, interchanges piv. Pivots below
+ * ULP * max|U| are replaced by that size (keeps the solves finite near singularity). */
+static void tri_lu(int n, const double *d, const double *e, double sigma, double *u0,
+                   double *u1, double *u2, double *lm, int *piv)
+{
+    double b = d[0] - sigma, c = e[0], umax = 0.0;
+    for (int i = 0; i + 1 < n; i++) {
+        const double a = e[i], bn = d[i + 1] - sigma, cn = (i + 2 < n) ? e[i + 1] : 0.0;
+        if (fabs(b) >= fabs(a)) {
+            piv[i] = 0;
+            u0[i] = b;
+            u1[i] = c;
+            u2[i] = 0.0;
+            const double mult = (b != 0.0) ? a / b : 0.0;
+            lm[i] = mult;
+            b = bn - mult * c;
+            c = cn;
+        } else {
+            piv[i] = 1;
+            u0[i] = a;
+            u1[i] = bn;
+            u2[i] = cn;
+            const double mult = b / a;
+            lm[i] = mult;
+            b = c - mult * bn;
+            c = -mult * cn;
+        }
+        umax = fmax(umax, fmax(fabs(u0[i]), fmax(fabs(u1[i]), fabs(u2[i]))));
+    }
+    u0[n - 1] = b;
+    u1[n - 1] = 0.0;
+    u2[n - 1] = 0.0;
+    umax = fmax(umax, fabs(b));
+    const double floor_ = ULP * (umax > 0.0 ? umax : 1.0);
+    for (int i = 0; i < n; i++) {
+        if (fabs(u0[i]) < floor_) u0[i] = u0[i] < 0.0 ? -floor_ : floor_;
+        u0[i] = 1.0 / u0[i]; /* stored inverted for the solves */
+    }
+}
+
+/* Solves (T - sigma I) y = x in place with the factors of tri_lu (u0 holds 1/pivots). */
+static void tri_solve(int n, const double *u0, const double *u1, const double *u2,
+                      const double *lm, const int *piv, double *x)
+{
+    for (int i = 0; i + 1 < n; i++) {
+        if (piv[i]) {
+            const double t = x[i];
+            x[i] = x[i + 1];
+            x[i + 1] = t;
+        }
+        x[i + 1] -= lm[i] * x[i];
+    }
+    x[n - 1] *= u0[n - 1];
+    x[n - 2] = (x[n - 2] - u1[n - 2] * x[n - 1]) * u0[n - 2];
+    for (int i = n - 3; i >= 0; i--) x[i] = (x[i] - u1[i] * x[i + 1] - u2[i] * x[i + 2]) * u0[i];
+}
+
+static double next_uniform(uint64_t *state) /* in (-1, 1) */
+{
+    uint64_t s = *state;
+    s ^= s << 13;
+    s ^= s >> 7;
+    s ^= s << 17;
+    *state = s;
+    return ((double)(s >> 11) * (1.0 / 9007199254740992.0)) * 2.0 - 1.0;
+}
+
+/* Eigenvectors of the unreduced n x n tridiagonal block (d, e) for the k eigenvalues lam
+ * (ascending) by inverse iteration; vector j goes to Z[j*ldz .. +n). onenrm is the 1-norm
+ * of the whole tridiagonal matrix the block belongs to: accuracy is absolute w.r.t. it.
+ * Vectors of one cluster (consecutive eigenvalues closer than CLUSTER_RTOL * onenrm) are
+ * orthogonalised against each other. Returns 0, or -1 if a vector failed to converge. */
+static int inverse_iteration(int n, const double *d, const double *e, double onenrm, int k,
+                             const double *lam, double *Z, int ldz, work_t *w, uint64_t *rng)
+{
+    if (n == 1) {
+        for (int j = 0; j < k; j++) Z[(size_t)j * ldz] = 1.0;
+        return 0;
+    }
+    const double ortol = CLUSTER_RTOL * onenrm;
+    const double growth_min = sqrt(0.1 / n);
+    const double rhs_norm = n * onenrm * ULP;
+    double *x = w->x;
+    int cluster_start = 0;
+    double sigma_prev = 0.0;
+    for (int j = 0; j < k; j++) {
+        double sigma = lam[j];
+        if (j > 0) {
+            const double pertol = 10.0 * ULP * fabs(sigma);
+            if (sigma - sigma_prev < pertol) sigma = sigma_prev + pertol;
+            if (sigma - sigma_prev > ortol) cluster_start = j;
+        }
+        tri_lu(n, d, e, sigma, w->u0, w->u1, w->u2, w->lm, w->piv);
+        for (int i = 0; i < n; i++) x[i] = next_uniform(rng);
+        int passes = 0, its;
+        for (its = 0; its < INVIT_MAX_ITS; its++) {
+            double l1 = 0.0;
+            for (int i = 0; i < n; i++) l1 += fabs(x[i]);
+            const double f = rhs_norm / l1;
+            for (int i = 0; i < n; i++) x[i] *= f;
+            tri_solve(n, w->u0, w->u1, w->u2, w->lm, w->piv, x);
+            for (int sweep = 0; sweep < 2 && cluster_start < j; sweep++) {
+                for (int q = cluster_start; q < j; q++) {
+                    const double *zq = Z + (size_t)q * ldz;
+                    double s = 0.0;
+                    for (int i = 0; i < n; i++) s += zq[i] * x[i];
+                    for (int i = 0; i < n; i++) x[i] -= s * zq[i];
+                }
+            }
+            double amax = 0.0;
+            for (int i = 0; i < n; i++) amax = fmax(amax, fabs(x[i]));
+            if (!(amax <= DBL_MAX)) return -1; /* overflow or NaN */
+            if (amax >= growth_min && ++passes > INVIT_EXTRA) break;
+            if (amax == 0.0) x[j % n] = 1.0; /* annihilated by the orthogonalisation */
+        }
+        if (its == INVIT_MAX_ITS) return -1;
+        double s2 = 0.0;
+        for (int i = 0; i < n; i++) s2 += x[i] * x[i];
+        const double inv = 1.0 / sqrt(s2);
+        double *zj = Z + (size_t)j * ldz;
+        for (int i = 0; i < n; i++) zj[i] = x[i] * inv;
+        sigma_prev = sigma;
+    }
+    return 0;
+}
+
+static void sort_ascending(int k, double *v)
+{
+    for (int i = 1; i < k; i++) {
+        const double t = v[i];
+        int j = i - 1;
+        while (j >= 0 && v[j] > t) {
+            v[j + 1] = v[j];
+            j--;
+        }
+        v[j + 1] = t;
+    }
+}
+
+/* ---------------------------------------------------------------------------------- */
+/* One component of size m >= 2.                                                         */
+
+/* Decides whether the component idx[0..m) needs an update and, if so, computes its columns
+ * Ucols (m x kv, leading dimension m): the projection is B + Ucols Ucols^T (MODE_LIFT) or
+ * eps I + Ucols Ucols^T (MODE_COMPLEMENT). Returns the number of lifted eigenvalues (0: B
+ * stays) or a negative code. */
+static int project_component(int m, const int *idx, const double *A, int lda, double eps,
+                             int max_sweeps, double *Ucols, int *kv_out, int *mode_out,
+                             work_t *w)
+{
+    double *B = w->W;
+    *kv_out = 0;
+    *mode_out = MODE_LIFT;
+    gather_lower(m, idx, A, lda, B);
+    int diag_ok = 1;
+    for (int a = 0; a < m; a++) {
+        if (!(B[(size_t)a * m + a] >= eps)) {
+            diag_ok = 0;
+            break;
+        }
+    }
+    if (diag_ok) {
+        if (cholesky_shifted(m, B, eps)) return 0;
+        gather_lower(m, idx, A, lda, B);
+    }
+
+    double *d = w->d, *e = w->e;
+    tridiagonalize(m, B, d, e, w->tau, w->p);
+
+    /* Scale T by a power of two to ||T||_1 in [0.5, 1): exact, keeps squares in range. */
+    double tnorm = 0.0;
+    for (int i = 0; i < m; i++) {
+        const double row = fabs(d[i]) + (i > 0 ? fabs(e[i - 1]) : 0.0) + fabs(e[i]);
+        tnorm = fmax(tnorm, row);
+    }
+    int ex = 0;
+    if (tnorm > 0.0) frexp(tnorm, &ex);
+    const double f = ldexp(1.0, -ex), inv_f = ldexp(1.0, ex);
+    for (int i = 0; i < m; i++) {
+        d[i] *= f;
+        e[i] *= f;
+    }
+    const double eps_s = eps * f;
+    const double tol = ULP * tnorm * f;
+    for (int i = 0; i + 1 < m; i++) {
+        if (fabs(e[i]) <= tol) e[i] = 0.0; /* split into unreduced blocks */
+    }
+    e[m - 1] = 0.0;
+
+    /* Eigenvalues of every unreduced block. */
+    double *lam = w->lam, *escr = w->escr;
+    int k = 0;
+    for (int lo = 0; lo < m;) {
+        int hi = lo;
+        while (e[hi] != 0.0) hi++;
+        const int bs = hi - lo + 1;
+        memcpy(lam + lo, d + lo, (size_t)bs * sizeof(double));
+        memcpy(escr + lo, e + lo, (size_t)bs * sizeof(double));
+        if (bs > 1 && ql_eigenvalues(bs, lam + lo, escr + lo, tol, max_sweeps) != 0)
+            return CFMPC_PROJECT_EQL;
+        for (int i = lo; i <= hi; i++) k += lam[i] < eps_s;
+        lo = hi + 1;
+    }
+    if (k == 0) return 0;
+    const int mode = (k <= m - k) ? MODE_LIFT : MODE_COMPLEMENT;
+
+    /* Eigenvectors of the selected eigenvalues, block by block, into Ucols. */
+    uint64_t rng = 0x9E3779B97F4A7C15ull;
+    int kv = 0;
+    for (int lo = 0; lo < m;) {
+        int hi = lo;
+        while (e[hi] != 0.0) hi++;
+        const int bs = hi - lo + 1;
+        int ks = 0;
+        for (int i = lo; i <= hi; i++) {
+            if ((lam[i] < eps_s) == (mode == MODE_LIFT)) w->sel[ks++] = lam[i];
+        }
+        if (ks > 0) {
+            sort_ascending(ks, w->sel);
+            double *Zb = Ucols + (size_t)kv * m;
+            memset(Zb, 0, (size_t)ks * m * sizeof(double));
+            if (inverse_iteration(bs, d + lo, e + lo, tnorm * f, ks, w->sel, Zb + lo, m, w,
+                                  &rng) != 0)
+                return CFMPC_PROJECT_EINVIT;
+            /* column weights: sqrt(|l - eps|) in unscaled units */
+            for (int j = 0; j < ks; j++) w->p[kv + j] = sqrt(fabs(w->sel[j] - eps_s) * inv_f);
+            kv += ks;
+        }
+        lo = hi + 1;
+    }
+    apply_q(m, B, w->tau, kv, Ucols);
+    for (int j = 0; j < kv; j++) {
+        double *col = Ucols + (size_t)j * m;
+        const double s = w->p[j];
+        for (int a = 0; a < m; a++) col[a] *= s;
+    }
+    *kv_out = kv;
+    *mode_out = mode;
+    return k;
+}
+
+/* A[idx, idx] <- (base) + Ucols Ucols^T, both triangles; base is A itself (MODE_LIFT) or
+ * eps I (MODE_COMPLEMENT). acc is scratch of length m. */
+static void write_component(int m, const int *idx, double *A, int lda, double eps, int mode,
+                            int kv, const double *Ucols, double *acc)
+{
+    for (int b = 0; b < m; b++) {
+        for (int a = b; a < m; a++) acc[a] = 0.0;
+        for (int j = 0; j < kv; j++) {
+            const double *col = Ucols + (size_t)j * m;
+            const double ub = col[b];
+            for (int a = b; a < m; a++) acc[a] += col[a] * ub;
+        }
+        const int ib = idx[b];
+        for (int a = b; a < m; a++) {
+            const int ia = idx[a];
+            double base;
+            if (mode == MODE_LIFT)
+                base = A[(size_t)ib * lda + ia];
+            else
+                base = (a == b) ? eps : 0.0;
+            const double v = base + acc[a];
+            A[(size_t)ib * lda + ia] = v;
+            A[(size_t)ia * lda + ib] = v;
+        }
+    }
+}
+
+/* ---------------------------------------------------------------------------------- */
+
+int cfmpc_project_psd_ex(int n, double *A, int lda, double eps, int max_sweeps, void *work)
+{
+    if (n < 0 || lda < (n > 1 ? n : 1) || !isfinite(eps) || max_sweeps < 0)
+        return CFMPC_PROJECT_EINVAL;
+    if (n == 0) return 0;
+    if (!A || !work) return CFMPC_PROJECT_EINVAL;
+
+    /* Mirror the lower triangle and check it. */
+    int finite = 1;
+    for (int j = 0; j < n; j++) {
+        double *col = A + (size_t)j * lda;
+        for (int i = j; i < n; i++) {
+            const double v = col[i];
+            finite &= isfinite(v) != 0;
+            A[(size_t)i * lda + j] = v;
+        }
+    }
+    if (!finite) return CFMPC_PROJECT_ENONFINITE;
+
+    work_t w;
+    work_layout(n, work, &w);
+    const int nc = find_components(n, A, lda, &w);
+
+    int lifted = 0, nstaged = 0, used = 0;
+    for (int c = 0; c < nc; c++) {
+        const int m = w.start[c + 1] - w.start[c];
+        const int *idx = w.members + w.start[c];
+        if (m == 1) {
+            lifted += A[(size_t)idx[0] * lda + idx[0]] < eps;
+            continue;
+        }
+        int kv, mode;
+        const int k = project_component(m, idx, A, lda, eps, max_sweeps, w.U + used, &kv,
+                                        &mode, &w);
+        if (k < 0) return k;
+        if (k == 0) continue;
+        lifted += k;
+        w.st_comp[nstaged] = c;
+        w.st_off[nstaged] = used;
+        w.st_kv[nstaged] = kv;
+        w.st_mode[nstaged] = mode;
+        nstaged++;
+        used += m * kv;
+    }
+
+    /* Every component succeeded: write the results. */
+    for (int c = 0; c < nc; c++) {
+        if (w.start[c + 1] - w.start[c] != 1) continue;
+        double *a = A + (size_t)w.members[w.start[c]] * (lda + 1);
+        if (*a < eps) *a = eps;
+    }
+    for (int s = 0; s < nstaged; s++) {
+        const int c = w.st_comp[s];
+        const int m = w.start[c + 1] - w.start[c];
+        write_component(m, w.members + w.start[c], A, lda, eps, w.st_mode[s], w.st_kv[s],
+                        w.U + w.st_off[s], w.p);
+    }
+    return lifted;
+}
+
+int cfmpc_project_psd(int n, double *A, int lda, double eps, void *work)
+{
+    return cfmpc_project_psd_ex(n, A, lda, eps, DEFAULT_SWEEPS, work);
+}
