@@ -23,6 +23,11 @@ target_include_directories(cfmpc_acados PRIVATE
   "${ACADOS_INSTALL_DIR}/include/blasfeo/include"
   "${ACADOS_INSTALL_DIR}/include/hpipm/include")
 target_compile_options(cfmpc_acados PRIVATE -O2 -Wall -Wextra -Wno-unused-parameter)
+# The PSD projection is compute-bound: -O3 and AVX2/FMA (the ISA BLASFEO is built for here,
+# not -march=native) roughly halve its time; -fopenmp-simd only honours its reduction pragmas.
+set_source_files_properties("${CMAKE_SOURCE_DIR}/src/cfmpc/solver/csrc/cfmpc_project.c"
+  PROPERTIES COMPILE_OPTIONS "-O3;-march=haswell;-mtune=generic;-fopenmp-simd"
+             COMPILE_DEFINITIONS "CFMPC_OMP_SIMD")
 # DT_RPATH (not RUNPATH) so that libacados, which has none, finds its siblings too.
 target_link_options(cfmpc_acados PRIVATE "-Wl,--disable-new-dtags")
 set_target_properties(cfmpc_acados PROPERTIES

@@ -24,6 +24,20 @@
 #define INVIT_MAX_ITS 5            /* inverse iteration solves per vector */
 #define INVIT_EXTRA 2              /* solves after the growth test first passes */
 #define CLUSTER_RTOL 1e-3          /* eigenvalues closer than this * ||T||_1: one cluster */
+#define BISECT_MAX 32              /* more eigenvalues wanted in a block: QL for all */
+
+/* Vectorisable reductions: with -fopenmp-simd (the build defines CFMPC_OMP_SIMD then) the
+ * compiler may reassociate these sums; otherwise they stay scalar. */
+#ifdef CFMPC_OMP_SIMD
+#define PRAGMA_(x) _Pragma(#x)
+#define SIMD_SUM(v) PRAGMA_(omp simd reduction(+ : v))
+#define SIMD_MAX(v) PRAGMA_(omp simd reduction(max : v))
+#else
+#define SIMD_SUM(v)
+#define SIMD_MAX(v)
+#endif
+#define MAX(a, b) ((a) > (b) ? (a) : (b))
+#define MIN(a, b) ((a) < (b) ? (a) : (b))
 
 enum { MODE_LIFT = 0, MODE_COMPLEMENT = 1 };
 
@@ -38,6 +52,7 @@ typedef struct {
     double *lam;   /* n: eigenvalues of T (per unreduced block) */
     double *escr;  /* n: QL scratch */
     double *sel;   /* n: selected eigenvalues of one block, ascending */
+    double *e2;    /* n: squared off-diagonal of T (Sturm counts) */
     double *x;     /* n: inverse iteration vector */
     double *u0, *u1, *u2, *lm; /* n each: LU factors of T - sigma I */
     int *comp;     /* n: component of each index */
@@ -76,7 +91,7 @@ static void work_layout(int n, void *raw, work_t *w)
     dp += nn * nn;
     double **vecs[N_DOUBLE_VECS] = {&w->d,   &w->e,    &w->tau, &w->p,  &w->lam,
                                     &w->escr, &w->sel, &w->x,   &w->u0, &w->u1,
-                                    &w->u2,  &w->lm,   NULL,    NULL};
+                                    &w->u2,  &w->lm,   &w->e2,  NULL};
     for (int i = 0; i < N_DOUBLE_VECS; i++) {
         if (vecs[i]) *vecs[i] = dp;
         dp += nn;
@@ -165,13 +180,14 @@ static int cholesky_shifted(int m, double *B, double shift)
 static double make_reflector(int len, double *x, double *beta_out)
 {
     double alpha = x[0], sigma = 0.0;
+    SIMD_SUM(sigma)
     for (int t = 1; t < len; t++) sigma += x[t] * x[t];
     double s2 = alpha * alpha + sigma;
     double scale = 1.0;
     if (!(s2 > 1e-290 && s2 < 1e290)) {
         /* Rare: entries near under- or overflow; redo the norms on a scaled copy. */
         double mx = 0.0;
-        for (int t = 0; t < len; t++) mx = fmax(mx, fabs(x[t]));
+        for (int t = 0; t < len; t++) mx = MAX(mx, fabs(x[t]));
         if (mx == 0.0) {
             *beta_out = 0.0;
             x[0] = 1.0;
@@ -226,6 +242,7 @@ static void tridiagonalize(int m, double *B, double *d, double *e, double *tau, 
             const double *col = A22 + (size_t)c * m;
             const double vc = v[c];
             double acc = col[c] * vc;
+            SIMD_SUM(acc)
             for (int r = c + 1; r < len; r++) {
                 p[r] += col[r] * vc;
                 acc += col[r] * v[r];
@@ -233,6 +250,7 @@ static void tridiagonalize(int m, double *B, double *d, double *e, double *tau, 
             p[c] += acc;
         }
         double pv = 0.0;
+        SIMD_SUM(pv)
         for (int r = 0; r < len; r++) {
             p[r] *= t;
             pv += p[r] * v[r];
@@ -267,6 +285,7 @@ static void apply_q(int m, const double *B, const double *tau, int k, double *Z)
         for (int j = 0; j < k; j++) {
             double *z = Z + (size_t)j * m + i + 1;
             double s = 0.0;
+            SIMD_SUM(s)
             for (int r = 0; r < len; r++) s += v[r] * z[r];
             s *= t;
             for (int r = 0; r < len; r++) z[r] -= s * v[r];
@@ -351,12 +370,12 @@ static void tri_lu(int n, const double *d, const double *e, double sigma, double
             b = c - mult * bn;
             c = -mult * cn;
         }
-        umax = fmax(umax, fmax(fabs(u0[i]), fmax(fabs(u1[i]), fabs(u2[i]))));
+        umax = MAX(umax, MAX(fabs(u0[i]), MAX(fabs(u1[i]), fabs(u2[i]))));
     }
     u0[n - 1] = b;
     u1[n - 1] = 0.0;
     u2[n - 1] = 0.0;
-    umax = fmax(umax, fabs(b));
+    umax = MAX(umax, fabs(b));
     const double floor_ = ULP * (umax > 0.0 ? umax : 1.0);
     for (int i = 0; i < n; i++) {
         if (fabs(u0[i]) < floor_) u0[i] = u0[i] < 0.0 ? -floor_ : floor_;
@@ -391,6 +410,18 @@ static double next_uniform(uint64_t *state) /* in (-1, 1) */
     return ((double)(s >> 11) * (1.0 / 9007199254740992.0)) * 2.0 - 1.0;
 }
 
+/* x -= Z (Z^T x) by modified Gram-Schmidt against the q orthonormal columns of Z. */
+static void orthogonalize(int n, int q, const double *Z, int ldz, double *x)
+{
+    for (int c = 0; c < q; c++) {
+        const double *z = Z + (size_t)c * ldz;
+        double s = 0.0;
+        SIMD_SUM(s)
+        for (int i = 0; i < n; i++) s += z[i] * x[i];
+        for (int i = 0; i < n; i++) x[i] -= s * z[i];
+    }
+}
+
 /* Eigenvectors of the unreduced n x n tridiagonal block (d, e) for the k eigenvalues lam
  * (ascending) by inverse iteration; vector j goes to Z[j*ldz .. +n). onenrm is the 1-norm
  * of the whole tridiagonal matrix the block belongs to: accuracy is absolute w.r.t. it.
@@ -421,26 +452,23 @@ static int inverse_iteration(int n, const double *d, const double *e, double one
         int passes = 0, its;
         for (its = 0; its < INVIT_MAX_ITS; its++) {
             double l1 = 0.0;
+            SIMD_SUM(l1)
             for (int i = 0; i < n; i++) l1 += fabs(x[i]);
             const double f = rhs_norm / l1;
             for (int i = 0; i < n; i++) x[i] *= f;
             tri_solve(n, w->u0, w->u1, w->u2, w->lm, w->piv, x);
-            for (int sweep = 0; sweep < 2 && cluster_start < j; sweep++) {
-                for (int q = cluster_start; q < j; q++) {
-                    const double *zq = Z + (size_t)q * ldz;
-                    double s = 0.0;
-                    for (int i = 0; i < n; i++) s += zq[i] * x[i];
-                    for (int i = 0; i < n; i++) x[i] -= s * zq[i];
-                }
-            }
+            orthogonalize(n, j - cluster_start, Z + (size_t)cluster_start * ldz, ldz, x);
             double amax = 0.0;
-            for (int i = 0; i < n; i++) amax = fmax(amax, fabs(x[i]));
+            SIMD_MAX(amax)
+            for (int i = 0; i < n; i++) amax = MAX(amax, fabs(x[i]));
             if (!(amax <= DBL_MAX)) return -1; /* overflow or NaN */
             if (amax >= growth_min && ++passes > INVIT_EXTRA) break;
             if (amax == 0.0) x[j % n] = 1.0; /* annihilated by the orthogonalisation */
         }
         if (its == INVIT_MAX_ITS) return -1;
+        orthogonalize(n, j - cluster_start, Z + (size_t)cluster_start * ldz, ldz, x);
         double s2 = 0.0;
+        SIMD_SUM(s2)
         for (int i = 0; i < n; i++) s2 += x[i] * x[i];
         const double inv = 1.0 / sqrt(s2);
         double *zj = Z + (size_t)j * ldz;
@@ -448,6 +476,106 @@ static int inverse_iteration(int n, const double *d, const double *e, double one
         sigma_prev = sigma;
     }
     return 0;
+}
+
+/* Sturm counts: cnt[l] = number of eigenvalues of the n x n unreduced tridiagonal (d,
+ * e2 = squared off-diagonals, all > 0 and normal) below x[l], for NLANE shifts at once: the
+ * chain over i is latency-bound (one division), the lanes vectorise almost for free.
+ * No pivot guard: a zero pivot q_i gives q_{i+1} = -inf (counted) and q_{i+2} = d - x, the
+ * same count as replacing q_i by -0+; with e2 > 0 no NaN can arise. */
+#define NLANE 16
+#if defined(__GNUC__)
+/* Four lanes per vector (GCC/Clang vector extension: AVX when enabled, else SSE2 pairs). */
+typedef double v4d __attribute__((vector_size(32)));
+typedef long long v4i __attribute__((vector_size(32)));
+static void sturm_counts(int n, const double *d, const double *e2, const double *x, int *cnt)
+{
+    enum { NV = NLANE / 4 };
+    v4d q[NV], xs[NV];
+    v4i c[NV];
+    for (int v = 0; v < NV; v++) {
+        memcpy(&xs[v], x + 4 * v, sizeof(v4d));
+        q[v] = d[0] - xs[v];
+        c[v] = -(v4i)(q[v] < 0.0);
+    }
+    for (int i = 1; i < n; i++) {
+        const double di = d[i], ei = e2[i - 1];
+        for (int v = 0; v < NV; v++) {
+            q[v] = (di - xs[v]) - ei / q[v];
+            c[v] -= (v4i)(q[v] < 0.0);
+        }
+    }
+    for (int v = 0; v < NV; v++)
+        for (int l = 0; l < 4; l++) cnt[4 * v + l] = (int)c[v][l];
+}
+#else
+static void sturm_counts(int n, const double *d, const double *e2, const double *x, int *cnt)
+{
+    double q[NLANE];
+    int c[NLANE];
+    for (int l = 0; l < NLANE; l++) {
+        q[l] = d[0] - x[l];
+        c[l] = q[l] < 0.0;
+    }
+    for (int i = 1; i < n; i++) {
+        const double di = d[i], ei = e2[i - 1];
+        for (int l = 0; l < NLANE; l++) {
+            q[l] = (di - x[l]) - ei / q[l];
+            c[l] += q[l] < 0.0;
+        }
+    }
+    for (int l = 0; l < NLANE; l++) cnt[l] = c[l];
+}
+#endif
+
+/* Eigenvalues number first .. first+g-1 (0-based, ascending; g <= NLANE) of the n x n
+ * tridiagonal (d, e2), all known to lie in [a, b], by multisection: each eigenvalue gets
+ * NLANE / g lanes per Sturm pass. Each result is within atol (+ relative round-off) of an
+ * exact eigenvalue of a slightly perturbed T. */
+static void bisect_group(int n, const double *d, const double *e2, int first, int g, double a,
+                         double b, double atol, double *out)
+{
+    const int s = NLANE / g;
+    double lo[NLANE], hi[NLANE], x[NLANE];
+    int cnt[NLANE], act[NLANE];
+    for (int j = 0; j < g; j++) {
+        lo[j] = a;
+        hi[j] = b;
+    }
+    for (int pass = 0; pass < 200; pass++) {
+        int active = 0;
+        for (int l = 0; l < NLANE; l++) x[l] = a;
+        for (int j = 0; j < g; j++) {
+            const double w = hi[j] - lo[j];
+            act[j] = w > atol + 2.0 * ULP * MAX(fabs(lo[j]), fabs(hi[j]));
+            if (!act[j]) continue;
+            active = 1;
+            for (int t = 0; t < s; t++) x[j * s + t] = lo[j] + w * (double)(t + 1) / (s + 1);
+        }
+        if (!active) break;
+        sturm_counts(n, d, e2, x, cnt);
+        for (int j = 0; j < g; j++) {
+            if (!act[j]) continue;
+            const int target = first + j + 1; /* lambda_{first+j} < x  <=>  count(x) >= target */
+            int t = 0;
+            while (t < s && cnt[j * s + t] < target) t++;
+            const double nlo = t > 0 ? x[j * s + t - 1] : lo[j];
+            const double nhi = t < s ? x[j * s + t] : hi[j];
+            lo[j] = nlo;
+            hi[j] = nhi;
+        }
+    }
+    for (int j = 0; j < g; j++) out[j] = 0.5 * (lo[j] + hi[j]);
+}
+
+/* Number of eigenvalues of the tridiagonal (d, e2) below x. */
+static int count_below(int n, const double *d, const double *e2, double x)
+{
+    double xs[NLANE];
+    int cnt[NLANE];
+    for (int l = 0; l < NLANE; l++) xs[l] = x;
+    sturm_counts(n, d, e2, xs, cnt);
+    return cnt[0];
 }
 
 static void sort_ascending(int k, double *v)
@@ -497,7 +625,7 @@ static int project_component(int m, const int *idx, const double *A, int lda, do
     double tnorm = 0.0;
     for (int i = 0; i < m; i++) {
         const double row = fabs(d[i]) + (i > 0 ? fabs(e[i - 1]) : 0.0) + fabs(e[i]);
-        tnorm = fmax(tnorm, row);
+        tnorm = MAX(tnorm, row);
     }
     int ex = 0;
     if (tnorm > 0.0) frexp(tnorm, &ex);
@@ -513,45 +641,70 @@ static int project_component(int m, const int *idx, const double *A, int lda, do
     }
     e[m - 1] = 0.0;
 
-    /* Eigenvalues of every unreduced block. */
-    double *lam = w->lam, *escr = w->escr;
+    /* k = number of eigenvalues below eps, from Sturm counts on every unreduced block. */
+    double *e2 = w->e2;
+    for (int i = 0; i < m; i++) e2[i] = e[i] * e[i];
     int k = 0;
     for (int lo = 0; lo < m;) {
         int hi = lo;
         while (e[hi] != 0.0) hi++;
-        const int bs = hi - lo + 1;
-        memcpy(lam + lo, d + lo, (size_t)bs * sizeof(double));
-        memcpy(escr + lo, e + lo, (size_t)bs * sizeof(double));
-        if (bs > 1 && ql_eigenvalues(bs, lam + lo, escr + lo, tol, max_sweeps) != 0)
-            return CFMPC_PROJECT_EQL;
-        for (int i = lo; i <= hi; i++) k += lam[i] < eps_s;
+        k += count_below(hi - lo + 1, d + lo, e2 + lo, eps_s);
         lo = hi + 1;
     }
     if (k == 0) return 0;
     const int mode = (k <= m - k) ? MODE_LIFT : MODE_COMPLEMENT;
 
-    /* Eigenvectors of the selected eigenvalues, block by block, into Ucols. */
+    /* Per block: the selected eigenvalues (ascending), then their eigenvectors into Ucols. */
     uint64_t rng = 0x9E3779B97F4A7C15ull;
+    double *sel = w->sel;
     int kv = 0;
     for (int lo = 0; lo < m;) {
         int hi = lo;
         while (e[hi] != 0.0) hi++;
         const int bs = hi - lo + 1;
-        int ks = 0;
-        for (int i = lo; i <= hi; i++) {
-            if ((lam[i] < eps_s) == (mode == MODE_LIFT)) w->sel[ks++] = lam[i];
+        const int kb = count_below(bs, d + lo, e2 + lo, eps_s);
+        const int first = mode == MODE_LIFT ? 0 : kb;
+        const int ks = mode == MODE_LIFT ? kb : bs - kb;
+        if (ks == 0) {
+            lo = hi + 1;
+            continue;
         }
-        if (ks > 0) {
-            sort_ascending(ks, w->sel);
-            double *Zb = Ucols + (size_t)kv * m;
-            memset(Zb, 0, (size_t)ks * m * sizeof(double));
-            if (inverse_iteration(bs, d + lo, e + lo, tnorm * f, ks, w->sel, Zb + lo, m, w,
-                                  &rng) != 0)
-                return CFMPC_PROJECT_EINVIT;
-            /* column weights: sqrt(|l - eps|) in unscaled units */
-            for (int j = 0; j < ks; j++) w->p[kv + j] = sqrt(fabs(w->sel[j] - eps_s) * inv_f);
-            kv += ks;
+        if (bs == 1) {
+            sel[0] = d[lo];
+        } else if (ks <= BISECT_MAX) {
+            double gl = d[lo], gu = d[lo];
+            for (int i = lo; i <= hi; i++) {
+                const double r = (i > lo ? fabs(e[i - 1]) : 0.0) + (i < hi ? fabs(e[i]) : 0.0);
+                gl = MIN(gl, d[i] - r);
+                gu = MAX(gu, d[i] + r);
+            }
+            const double slack = 4.0 * ULP * tnorm * f;
+            const double a = mode == MODE_LIFT ? gl - slack : eps_s;
+            const double b = mode == MODE_LIFT ? eps_s : gu + slack;
+            for (int j0 = 0; j0 < ks; j0 += NLANE) {
+                const int g = ks - j0 < NLANE ? ks - j0 : NLANE;
+                bisect_group(bs, d + lo, e2 + lo, first + j0, g, a, b, 2.0 * ULP * tnorm * f,
+                             sel + j0);
+            }
+        } else {
+            double *lam = w->lam, *escr = w->escr;
+            memcpy(lam, d + lo, (size_t)bs * sizeof(double));
+            memcpy(escr, e + lo, (size_t)bs * sizeof(double));
+            if (ql_eigenvalues(bs, lam, escr, tol, max_sweeps) != 0) return CFMPC_PROJECT_EQL;
+            int t = 0;
+            for (int i = 0; i < bs; i++) {
+                if ((lam[i] < eps_s) == (mode == MODE_LIFT)) sel[t++] = lam[i];
+            }
+            sort_ascending(t, sel);
+            if (t != ks) return CFMPC_PROJECT_EQL; /* QL and Sturm counts disagree */
         }
+        double *Zb = Ucols + (size_t)kv * m;
+        memset(Zb, 0, (size_t)ks * m * sizeof(double));
+        if (inverse_iteration(bs, d + lo, e + lo, tnorm * f, ks, sel, Zb + lo, m, w, &rng) != 0)
+            return CFMPC_PROJECT_EINVIT;
+        /* column weights: sqrt(|l - eps|) in unscaled units */
+        for (int j = 0; j < ks; j++) w->p[kv + j] = sqrt(fabs(sel[j] - eps_s) * inv_f);
+        kv += ks;
         lo = hi + 1;
     }
     apply_q(m, B, w->tau, kv, Ucols);
