@@ -23,6 +23,7 @@
 #define DEFAULT_SWEEPS 30          /* QL iterations allowed per eigenvalue */
 #define INVIT_MAX_ITS 5            /* inverse iteration solves per vector */
 #define INVIT_EXTRA 2              /* solves after the growth test first passes */
+#define TINY_PIVOT 1e-280          /* inverse iteration: pivot floor relative to max|U| */
 #define CLUSTER_RTOL 1e-3          /* eigenvalues closer than this * ||T||_1: one cluster */
 #define BISECT_MAX 32              /* more eigenvalues wanted in a block: QL for all */
 
@@ -55,8 +56,11 @@ typedef struct {
     double *e2;    /* n: squared off-diagonal of T (Sturm counts) */
     double *x;     /* n: inverse iteration vector */
     double *u0, *u1, *u2, *lm; /* n each: LU factors of T - sigma I */
-    int *comp;     /* n: component of each index */
-    int *queue;    /* n: BFS queue */
+    uint64_t *nbr; /* n*nw: bit set of the lower-triangle nonzeros of each column */
+    uint64_t *cm;  /* (n+2)*nw: vertex sets of the components found so far */
+    int nw;        /* 64-bit words per bit set */
+    int *comp;     /* n: scratch */
+    int *queue;    /* n: scratch */
     int *members;  /* n: indices sorted by component, ascending inside each */
     int *start;    /* n+1: component c is members[start[c] .. start[c+1]) */
     int *piv;      /* n: row interchanges of the tridiagonal LU */
@@ -68,10 +72,13 @@ typedef struct {
 
 enum { N_DOUBLE_VECS = 14, N_INT_VECS = 9 };
 
+static size_t bitset_words(int n) { return ((size_t)n + 63) / 64; }
+
 static size_t work_bytes(int n)
 {
     size_t nn = (size_t)n;
     return (2 * nn * nn + N_DOUBLE_VECS * nn) * sizeof(double) +
+           (2 * nn + 2) * bitset_words(n) * sizeof(uint64_t) +
            (N_INT_VECS * nn + 1) * sizeof(int);
 }
 
@@ -96,7 +103,13 @@ static void work_layout(int n, void *raw, work_t *w)
         if (vecs[i]) *vecs[i] = dp;
         dp += nn;
     }
-    int *ip = (int *)dp;
+    uint64_t *up = (uint64_t *)dp;
+    w->nw = (int)bitset_words(n);
+    w->nbr = up;
+    up += nn * (size_t)w->nw;
+    w->cm = up; /* n sets, one being built, and the union of all */
+    up += (nn + 2) * (size_t)w->nw;
+    int *ip = (int *)up;
     int **ivecs[N_INT_VECS] = {&w->comp,    &w->queue,  &w->members, &w->piv,  &w->st_comp,
                                &w->st_off,  &w->st_kv,  &w->st_mode, &w->start};
     for (int i = 0; i < N_INT_VECS; i++) {
@@ -108,38 +121,108 @@ static void work_layout(int n, void *raw, work_t *w)
 /* ---------------------------------------------------------------------------------- */
 /* Pattern: connected components of the graph with an edge i-j for every a_ij != 0.     */
 
-/* Fills members/start; A must already be symmetric. Returns the number of components. */
-static int find_components(int n, const double *A, int lda, work_t *w)
+/* Reads the lower triangle once: nbr[j] = {i > j : a_ij != 0}. Returns 0 if an entry is
+ * not finite. */
+static int scan_lower(int n, const double *A, int lda, work_t *w)
 {
-    int *comp = w->comp, *queue = w->queue;
-    for (int i = 0; i < n; i++) comp[i] = -1;
-    int nc = 0;
-    for (int s = 0; s < n; s++) {
-        if (comp[s] >= 0) continue;
-        int head = 0, tail = 0;
-        comp[s] = nc;
-        queue[tail++] = s;
-        while (head < tail) {
-            int i = queue[head++];
-            const double *col = A + (size_t)i * lda;
-            for (int j = 0; j < n; j++) {
-                if (comp[j] < 0 && col[j] != 0.0) {
-                    comp[j] = nc;
-                    queue[tail++] = j;
-                }
+    const int nw = w->nw;
+    double probe = 0.0; /* becomes NaN if any entry is inf or NaN */
+    for (int j = 0; j < n; j++) {
+        const double *col = A + (size_t)j * lda;
+        uint64_t *bits = w->nbr + (size_t)j * nw;
+        for (int q = 0; q < nw; q++) bits[q] = 0;
+        SIMD_SUM(probe)
+        for (int i = j; i < n; i++) probe += col[i] * 0.0;
+        for (int q = (j + 1) >> 6; q < nw; q++) {
+            const int i0 = q * 64 > j + 1 ? q * 64 : j + 1, i1 = MIN(n, q * 64 + 64);
+            uint64_t word = 0;
+            for (int i = i0; i < i1; i++) word |= (uint64_t)(col[i] != 0.0) << (i & 63);
+            bits[q] = word;
+        }
+    }
+    return probe == 0.0;
+}
+
+/* Connected components of the graph with an edge i-j for every a_ij != 0 (i > j), from
+ * nbr: each closed neighbourhood {j} + nbr[j] is merged with the components it meets
+ * (shortcuts: it meets none, or it lies inside the last component touched). Fills
+ * members/start (indices ascending inside each component); returns the count. */
+static int find_components(int n, work_t *w)
+{
+    const int nw = w->nw;
+    uint64_t *cm = w->cm;
+    uint64_t *covered = w->cm + (size_t)n * nw; /* union of all sets; room left by layout */
+    for (int q = 0; q < nw; q++) covered[q] = 0;
+    int nc = 0, last = -1;
+    for (int j = 0; j < n; j++) {
+        uint64_t *cur = cm + (size_t)nc * nw; /* the new set, at the end of the list */
+        uint64_t meet = 0, outside = 0;
+        for (int q = 0; q < nw; q++) {
+            cur[q] = w->nbr[(size_t)j * nw + q];
+            if (q == (j >> 6)) cur[q] |= (uint64_t)1 << (j & 63);
+            meet |= cur[q] & covered[q];
+            covered[q] |= cur[q];
+        }
+        if (!meet) { /* a new component */
+            last = nc++;
+            continue;
+        }
+        if (last >= 0) {
+            const uint64_t *set = cm + (size_t)last * nw;
+            for (int q = 0; q < nw; q++) outside |= cur[q] & ~set[q];
+            if (!outside) continue; /* nothing new */
+        }
+        int kept = 0;
+        for (int c = 0; c < nc; c++) {
+            uint64_t *set = cm + (size_t)c * nw;
+            uint64_t hit = 0;
+            for (int q = 0; q < nw; q++) hit |= set[q] & cur[q];
+            if (hit) {
+                for (int q = 0; q < nw; q++) cur[q] |= set[q];
+            } else {
+                if (kept != c)
+                    for (int q = 0; q < nw; q++) cm[(size_t)kept * nw + q] = set[q];
+                kept++;
             }
         }
-        nc++;
+        for (int q = 0; q < nw; q++) cm[(size_t)kept * nw + q] = cur[q];
+        last = kept;
+        nc = kept + 1;
     }
-    /* Counting sort by component keeps the indices ascending inside each component. */
-    int *start = w->start;
-    for (int c = 0; c <= nc; c++) start[c] = 0;
-    for (int i = 0; i < n; i++) start[comp[i] + 1]++;
-    for (int c = 0; c < nc; c++) start[c + 1] += start[c];
-    int *fill = queue; /* reused as the running insertion position */
-    for (int c = 0; c < nc; c++) fill[c] = start[c];
-    for (int i = 0; i < n; i++) w->members[fill[comp[i]]++] = i;
+    int at = 0;
+    for (int c = 0; c < nc; c++) {
+        w->start[c] = at;
+        const uint64_t *set = cm + (size_t)c * nw;
+        for (int q = 0; q < nw; q++) {
+            uint64_t word = set[q];
+            while (word) {
+                w->members[at++] = q * 64 + __builtin_ctzll(word);
+                word &= word - 1;
+            }
+        }
+    }
+    w->start[nc] = at;
     return nc;
+}
+
+/* Upper triangle <- mirror of the lower one, in 4-column tiles (contiguous stores). */
+static void mirror_lower(int n, double *A, int lda)
+{
+    int j0 = 0;
+    for (; j0 + 4 <= n; j0 += 4) {
+        const double *c0 = A + (size_t)j0 * lda, *c1 = c0 + lda, *c2 = c1 + lda, *c3 = c2 + lda;
+        for (int i = j0 + 1; i < j0 + 4; i++) /* inside the 4x4 diagonal tile */
+            for (int j = j0; j < i; j++) A[(size_t)i * lda + j] = A[(size_t)j * lda + i];
+        for (int i = j0 + 4; i < n; i++) {
+            double *row = A + (size_t)i * lda + j0;
+            row[0] = c0[i];
+            row[1] = c1[i];
+            row[2] = c2[i];
+            row[3] = c3[i];
+        }
+    }
+    for (int j = j0; j < n; j++)
+        for (int i = j + 1; i < n; i++) A[(size_t)i * lda + j] = A[(size_t)j * lda + i];
 }
 
 /* ---------------------------------------------------------------------------------- */
@@ -220,56 +303,113 @@ static double make_reflector(int len, double *x, double *beta_out)
     return tau;
 }
 
+/* p = A v for the len x len symmetric matrix whose lower triangle is A (leading dim. lda). */
+static void symv_lower(int len, const double *restrict A, int lda, const double *restrict v,
+                       double *restrict p)
+{
+    for (int r = 0; r < len; r++) p[r] = 0.0;
+    for (int c = 0; c < len; c++) {
+        const double *restrict col = A + (size_t)c * lda;
+        const double vc = v[c];
+        double acc = 0.0;
+        SIMD_SUM(acc)
+        for (int r = c + 1; r < len; r++) {
+            p[r] += col[r] * vc;
+            acc += col[r] * v[r];
+        }
+        p[c] += col[c] * vc + acc;
+    }
+}
+
 /* Reduces the lower triangle of B (m x m) to tridiagonal T = Q^T B Q: diagonal d,
  * off-diagonal e (e[i] couples i and i+1), reflectors stored below the subdiagonal with
  * their unit first entry explicit: v_i = B[i+1:, i], H_i = I - tau[i] v_i v_i^T,
- * Q = H_0 H_1 ... H_{m-3}. p is scratch of length m. */
-static void tridiagonalize(int m, double *B, double *d, double *e, double *tau, double *p)
+ * Q = H_0 H_1 ... H_{m-3}. p and pn are scratch of length m.
+ * Step i's rank-2 update of the trailing matrix and step i+1's product of it with the next
+ * reflector are done in one pass over the trailing matrix. */
+static void tridiagonalize(int m, double *restrict B, double *restrict d, double *restrict e,
+                           double *restrict tau, double *restrict p, double *restrict pn)
 {
+    if (m > 2) {
+        double beta;
+        d[0] = B[0];
+        tau[0] = make_reflector(m - 1, B + 1, &beta);
+        e[0] = beta;
+        if (tau[0] != 0.0) symv_lower(m - 1, B + m + 1, m, B + 1, p);
+    }
     for (int i = 0; i + 2 < m; i++) {
         const int len = m - i - 1;
-        double *v = B + (size_t)i * m + i + 1;
-        d[i] = B[(size_t)i * m + i];
-        double beta;
-        const double t = make_reflector(len, v, &beta);
-        e[i] = beta;
-        tau[i] = t;
-        if (t == 0.0) continue;
-        double *A22 = B + (size_t)(i + 1) * m + (i + 1); /* A22[r + c*m], r >= c */
-        /* p = t * A22 * v (symmetric, lower triangle) */
-        for (int r = 0; r < len; r++) p[r] = 0.0;
-        for (int c = 0; c < len; c++) {
-            const double *col = A22 + (size_t)c * m;
-            const double vc = v[c];
-            double acc = col[c] * vc;
-            SIMD_SUM(acc)
-            for (int r = c + 1; r < len; r++) {
-                p[r] += col[r] * vc;
-                acc += col[r] * v[r];
+        const double *restrict v = B + (size_t)i * m + i + 1;
+        double *restrict A22 = B + (size_t)(i + 1) * m + (i + 1);
+        const double t = tau[i];
+        const int more = i + 3 < m; /* another reflector follows (from A22's column 0) */
+        if (t == 0.0) {
+            if (more) {
+                double beta;
+                tau[i + 1] = make_reflector(len - 1, A22 + 1, &beta);
+                e[i + 1] = beta;
+                if (tau[i + 1] != 0.0) symv_lower(len - 1, A22 + m + 1, m, A22 + 1, p);
             }
-            p[c] += acc;
+            continue;
         }
+        /* w = t p - (t^2 / 2)(p.v) v, kept in p */
         double pv = 0.0;
         SIMD_SUM(pv)
         for (int r = 0; r < len; r++) {
             p[r] *= t;
             pv += p[r] * v[r];
         }
-        /* w = p - (t/2)(p.v) v ; A22 -= v w^T + w v^T */
         const double k = -0.5 * t * pv;
         for (int r = 0; r < len; r++) p[r] += k * v[r];
-        for (int c = 0; c < len; c++) {
-            double *col = A22 + (size_t)c * m;
-            const double vc = v[c], wc = p[c];
-            for (int r = c; r < len; r++) col[r] -= v[r] * wc + p[r] * vc;
+        const double *restrict w = p;
+        /* column 0 of A22, then the next reflector from it */
+        {
+            const double v0 = v[0], w0 = w[0];
+            for (int r = 0; r < len; r++) A22[r] -= v[r] * w0 + w[r] * v0;
+        }
+        double tn = 0.0;
+        if (more) {
+            double beta;
+            tn = make_reflector(len - 1, A22 + 1, &beta);
+            e[i + 1] = beta;
+            tau[i + 1] = tn;
+        }
+        if (tn != 0.0) {
+            /* columns 1.. of A22: rank-2 update, and pn = A22(1:, 1:) vn on the fly */
+            const double *restrict vs = A22; /* vs[r] = vn[r - 1] */
+            double *restrict ps = pn - 1;    /* ps[r] = pn[r - 1] */
+            for (int r = 1; r < len; r++) ps[r] = 0.0;
+            for (int c = 1; c < len; c++) {
+                double *restrict col = A22 + (size_t)c * m;
+                const double vc = v[c], wc = w[c], vnc = vs[c];
+                const double diag = col[c] - (v[c] * wc + w[c] * vc);
+                col[c] = diag;
+                double acc = diag * vnc;
+                SIMD_SUM(acc)
+                for (int r = c + 1; r < len; r++) {
+                    const double val = col[r] - (v[r] * wc + w[r] * vc);
+                    col[r] = val;
+                    ps[r] += val * vnc;
+                    acc += val * vs[r];
+                }
+                ps[c] += acc;
+            }
+            memcpy(p, pn, (size_t)(len - 1) * sizeof(double));
+        } else {
+            for (int c = 1; c < len; c++) {
+                double *restrict col = A22 + (size_t)c * m;
+                const double vc = v[c], wc = w[c];
+                for (int r = c; r < len; r++) col[r] -= v[r] * wc + w[r] * vc;
+            }
         }
     }
+    for (int i = 0; i + 2 < m; i++) d[i] = B[(size_t)i * (m + 1)];
     if (m >= 2) {
-        d[m - 2] = B[(size_t)(m - 2) * m + (m - 2)];
+        d[m - 2] = B[(size_t)(m - 2) * (m + 1)];
         e[m - 2] = B[(size_t)(m - 2) * m + (m - 1)];
         tau[m - 2] = 0.0;
     }
-    d[m - 1] = B[(size_t)(m - 1) * m + (m - 1)];
+    d[m - 1] = B[(size_t)(m - 1) * (m + 1)];
     e[m - 1] = 0.0;
     tau[m - 1] = 0.0;
 }
@@ -345,8 +485,8 @@ static int ql_eigenvalues(int n, double *d, double *e, double tol, int max_sweep
 /* LU factorization with partial pivoting of T - sigma I (n x n tridiagonal, n >= 2):
  * U has diagonals u0, u1, u2; multipliers lm, interchanges piv. Pivots below
  * ULP * max|U| are replaced by that size (keeps the solves finite near singularity). */
-static void tri_lu(int n, const double *d, const double *e, double sigma, double *u0,
-                   double *u1, double *u2, double *lm, int *piv)
+static void tri_lu(int n, const double *d, const double *e, double sigma, double floor_rel,
+                   double *u0, double *u1, double *u2, double *lm, int *piv)
 {
     double b = d[0] - sigma, c = e[0], umax = 0.0;
     for (int i = 0; i + 1 < n; i++) {
@@ -376,7 +516,7 @@ static void tri_lu(int n, const double *d, const double *e, double sigma, double
     u1[n - 1] = 0.0;
     u2[n - 1] = 0.0;
     umax = MAX(umax, fabs(b));
-    const double floor_ = ULP * (umax > 0.0 ? umax : 1.0);
+    const double floor_ = floor_rel * (umax > 0.0 ? umax : 1.0);
     for (int i = 0; i < n; i++) {
         if (fabs(u0[i]) < floor_) u0[i] = u0[i] < 0.0 ? -floor_ : floor_;
         u0[i] = 1.0 / u0[i]; /* stored inverted for the solves */
@@ -447,25 +587,40 @@ static int inverse_iteration(int n, const double *d, const double *e, double one
             if (sigma - sigma_prev < pertol) sigma = sigma_prev + pertol;
             if (sigma - sigma_prev > ortol) cluster_start = j;
         }
-        tri_lu(n, d, e, sigma, w->u0, w->u1, w->u2, w->lm, w->piv);
-        for (int i = 0; i < n; i++) x[i] = next_uniform(rng);
-        int passes = 0, its;
-        for (its = 0; its < INVIT_MAX_ITS; its++) {
-            double l1 = 0.0;
-            SIMD_SUM(l1)
-            for (int i = 0; i < n; i++) l1 += fabs(x[i]);
-            const double f = rhs_norm / l1;
-            for (int i = 0; i < n; i++) x[i] *= f;
-            tri_solve(n, w->u0, w->u1, w->u2, w->lm, w->piv, x);
-            orthogonalize(n, j - cluster_start, Z + (size_t)cluster_start * ldz, ldz, x);
-            double amax = 0.0;
-            SIMD_MAX(amax)
-            for (int i = 0; i < n; i++) amax = MAX(amax, fabs(x[i]));
-            if (!(amax <= DBL_MAX)) return -1; /* overflow or NaN */
-            if (amax >= growth_min && ++passes > INVIT_EXTRA) break;
-            if (amax == 0.0) x[j % n] = 1.0; /* annihilated by the orthogonalisation */
+        /* Pivots are floored far below round-off first, so that eigenvalues closer than
+         * round-off still get their own directions; should that overflow, again with the
+         * conventional floor of ULP * max|U|. */
+        int converged = 0;
+        for (int attempt = 0; attempt < 2 && !converged; attempt++) {
+            tri_lu(n, d, e, sigma, attempt == 0 ? TINY_PIVOT : ULP, w->u0, w->u1, w->u2, w->lm,
+                   w->piv);
+            for (int i = 0; i < n; i++) x[i] = next_uniform(rng);
+            int passes = 0;
+            for (int its = 0; its < INVIT_MAX_ITS; its++) {
+                double l1 = 0.0;
+                SIMD_SUM(l1)
+                for (int i = 0; i < n; i++) l1 += fabs(x[i]);
+                const double f = rhs_norm / l1;
+                for (int i = 0; i < n; i++) x[i] *= f;
+                tri_solve(n, w->u0, w->u1, w->u2, w->lm, w->piv, x);
+                double amax = 0.0;
+                SIMD_MAX(amax)
+                for (int i = 0; i < n; i++) amax = MAX(amax, fabs(x[i]));
+                if (!(amax <= DBL_MAX) || amax == 0.0) break; /* overflow or NaN */
+                const double inv = 1.0 / amax;
+                for (int i = 0; i < n; i++) x[i] *= inv;
+                orthogonalize(n, j - cluster_start, Z + (size_t)cluster_start * ldz, ldz, x);
+                double rest = 0.0; /* max|x| left after the orthogonalisation, <= 1 */
+                SIMD_MAX(rest)
+                for (int i = 0; i < n; i++) rest = MAX(rest, fabs(x[i]));
+                if (amax * rest >= growth_min && ++passes > INVIT_EXTRA) {
+                    converged = 1;
+                    break;
+                }
+                if (rest == 0.0) x[j % n] = 1.0; /* annihilated by the orthogonalisation */
+            }
         }
-        if (its == INVIT_MAX_ITS) return -1;
+        if (!converged) return -1;
         orthogonalize(n, j - cluster_start, Z + (size_t)cluster_start * ldz, ldz, x);
         double s2 = 0.0;
         SIMD_SUM(s2)
@@ -479,52 +634,80 @@ static int inverse_iteration(int n, const double *d, const double *e, double one
 }
 
 /* Sturm counts: cnt[l] = number of eigenvalues of the n x n unreduced tridiagonal (d,
- * e2 = squared off-diagonals, all > 0 and normal) below x[l], for NLANE shifts at once: the
- * chain over i is latency-bound (one division), the lanes vectorise almost for free.
- * No pivot guard: a zero pivot q_i gives q_{i+1} = -inf (counted) and q_{i+2} = d - x, the
- * same count as replacing q_i by -0+; with e2 > 0 no NaN can arise. */
-#define NLANE 16
+ * e2 = squared off-diagonals) below x[l], for NLANE shifts at once, as the number of sign
+ * changes of p_{-1} = 1, p_0 = d_0 - x, p_i = (d_i - x) p_{i-1} - e2_{i-1} p_{i-2} (the
+ * leading principal minors of T - x I; p_i = 0 counts as positive). Division-free (a
+ * chain of one FMA per step, the lanes vectorise); backward stable like the ratio form.
+ * With ||T|| <= 1 the pair (p_{i-1}, p_i) grows at most 3x per step and, as e2 >=
+ * (ULP/2)^2 inside an unreduced block, shrinks at most ~1e-33x per step, so an exact
+ * power-of-two rescaling every RESCALE steps keeps it in range. */
+#define NLANE 12
+#define RESCALE 8
 #if defined(__GNUC__)
 /* Four lanes per vector (GCC/Clang vector extension: AVX when enabled, else SSE2 pairs). */
 typedef double v4d __attribute__((vector_size(32)));
 typedef long long v4i __attribute__((vector_size(32)));
 static void sturm_counts(int n, const double *d, const double *e2, const double *x, int *cnt)
 {
-    enum { NV = NLANE / 4 };
-    v4d q[NV], xs[NV];
-    v4i c[NV];
-    for (int v = 0; v < NV; v++) {
-        memcpy(&xs[v], x + 4 * v, sizeof(v4d));
-        q[v] = d[0] - xs[v];
-        c[v] = -(v4i)(q[v] < 0.0);
-    }
-    for (int i = 1; i < n; i++) {
-        const double di = d[i], ei = e2[i - 1];
+    enum { NV = 3 }; /* vectors per chunk: more would spill registers */
+    const v4i expo = {0x7ff, 0x7ff, 0x7ff, 0x7ff}, two = {2046, 2046, 2046, 2046};
+    const v4i one = {1, 1, 1, 1};
+    const v4i absmask = {INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
+    for (int chunk = 0; chunk < NLANE; chunk += 4 * NV) {
+        v4d pm[NV], pc[NV], xs[NV];
+        v4i c[NV];
         for (int v = 0; v < NV; v++) {
-            q[v] = (di - xs[v]) - ei / q[v];
-            c[v] -= (v4i)(q[v] < 0.0);
+            memcpy(&xs[v], x + chunk + 4 * v, sizeof(v4d));
+            pm[v] = (v4d){1.0, 1.0, 1.0, 1.0};
+            pc[v] = d[0] - xs[v];
+            c[v] = -(v4i)(pc[v] < 0.0);
         }
+        for (int i = 1; i < n; i++) {
+            const double di = d[i], ei = e2[i - 1];
+            for (int v = 0; v < NV; v++) {
+                const v4d pn = (di - xs[v]) * pc[v] - ei * pm[v];
+                c[v] -= (v4i)(pn < 0.0) ^ (v4i)(pc[v] < 0.0);
+                pm[v] = pc[v];
+                pc[v] = pn;
+            }
+            if (i % RESCALE == 0) {
+                for (int v = 0; v < NV; v++) {
+                    /* |p| as integers order like the doubles; take the larger's exponent */
+                    const v4i a = (v4i)pm[v] & absmask, b = (v4i)pc[v] & absmask;
+                    const v4i gt = a > b;
+                    v4i ex = (((a & gt) | (b & ~gt)) >> 52) & expo;
+                    const v4i low = ex < 1;
+                    ex = (ex & ~low) | (one & low);
+                    const v4d scale = (v4d)((two - ex) << 52); /* 2^(1023 - ex) */
+                    pm[v] *= scale;
+                    pc[v] *= scale;
+                }
+            }
+        }
+        for (int v = 0; v < NV; v++)
+            for (int l = 0; l < 4; l++) cnt[chunk + 4 * v + l] = (int)c[v][l];
     }
-    for (int v = 0; v < NV; v++)
-        for (int l = 0; l < 4; l++) cnt[4 * v + l] = (int)c[v][l];
 }
 #else
 static void sturm_counts(int n, const double *d, const double *e2, const double *x, int *cnt)
 {
-    double q[NLANE];
-    int c[NLANE];
     for (int l = 0; l < NLANE; l++) {
-        q[l] = d[0] - x[l];
-        c[l] = q[l] < 0.0;
-    }
-    for (int i = 1; i < n; i++) {
-        const double di = d[i], ei = e2[i - 1];
-        for (int l = 0; l < NLANE; l++) {
-            q[l] = (di - x[l]) - ei / q[l];
-            c[l] += q[l] < 0.0;
+        double pm = 1.0, pc = d[0] - x[l];
+        int c = pc < 0.0;
+        for (int i = 1; i < n; i++) {
+            const double pn = (d[i] - x[l]) * pc - e2[i - 1] * pm;
+            c += (pn < 0.0) != (pc < 0.0);
+            pm = pc;
+            pc = pn;
+            if (i % RESCALE == 0) {
+                int ex;
+                frexp(fabs(pm) > fabs(pc) ? pm : pc, &ex);
+                pm = ldexp(pm, -ex);
+                pc = ldexp(pc, -ex);
+            }
         }
+        cnt[l] = c;
     }
-    for (int l = 0; l < NLANE; l++) cnt[l] = c[l];
 }
 #endif
 
@@ -619,7 +802,7 @@ static int project_component(int m, const int *idx, const double *A, int lda, do
     }
 
     double *d = w->d, *e = w->e;
-    tridiagonalize(m, B, d, e, w->tau, w->p);
+    tridiagonalize(m, B, d, e, w->tau, w->p, w->x);
 
     /* Scale T by a power of two to ||T||_1 in [0.5, 1): exact, keeps squares in range. */
     double tnorm = 0.0;
@@ -718,8 +901,8 @@ static int project_component(int m, const int *idx, const double *A, int lda, do
     return k;
 }
 
-/* A[idx, idx] <- (base) + Ucols Ucols^T, both triangles; base is A itself (MODE_LIFT) or
- * eps I (MODE_COMPLEMENT). acc is scratch of length m. */
+/* A[idx, idx] <- (base) + Ucols Ucols^T, lower triangle; base is A itself (MODE_LIFT) or
+ * eps I (MODE_COMPLEMENT). idx ascending; acc is scratch of length m. */
 static void write_component(int m, const int *idx, double *A, int lda, double eps, int mode,
                             int kv, const double *Ucols, double *acc)
 {
@@ -738,9 +921,7 @@ static void write_component(int m, const int *idx, double *A, int lda, double ep
                 base = A[(size_t)ib * lda + ia];
             else
                 base = (a == b) ? eps : 0.0;
-            const double v = base + acc[a];
-            A[(size_t)ib * lda + ia] = v;
-            A[(size_t)ia * lda + ib] = v;
+            A[(size_t)ib * lda + ia] = base + acc[a]; /* ia >= ib: lower triangle */
         }
     }
 }
@@ -754,21 +935,14 @@ int cfmpc_project_psd_ex(int n, double *A, int lda, double eps, int max_sweeps, 
     if (n == 0) return 0;
     if (!A || !work) return CFMPC_PROJECT_EINVAL;
 
-    /* Mirror the lower triangle and check it. */
-    int finite = 1;
-    for (int j = 0; j < n; j++) {
-        double *col = A + (size_t)j * lda;
-        for (int i = j; i < n; i++) {
-            const double v = col[i];
-            finite &= isfinite(v) != 0;
-            A[(size_t)i * lda + j] = v;
-        }
-    }
-    if (!finite) return CFMPC_PROJECT_ENONFINITE;
-
+    /* Only the lower triangle is read and written until the final mirror_lower. */
     work_t w;
     work_layout(n, work, &w);
-    const int nc = find_components(n, A, lda, &w);
+    if (!scan_lower(n, A, lda, &w)) {
+        mirror_lower(n, A, lda);
+        return CFMPC_PROJECT_ENONFINITE;
+    }
+    const int nc = find_components(n, &w);
 
     int lifted = 0, nstaged = 0, used = 0;
     for (int c = 0; c < nc; c++) {
@@ -781,7 +955,10 @@ int cfmpc_project_psd_ex(int n, double *A, int lda, double eps, int max_sweeps, 
         int kv, mode;
         const int k = project_component(m, idx, A, lda, eps, max_sweeps, w.U + used, &kv,
                                         &mode, &w);
-        if (k < 0) return k;
+        if (k < 0) {
+            mirror_lower(n, A, lda);
+            return k;
+        }
         if (k == 0) continue;
         lifted += k;
         w.st_comp[nstaged] = c;
@@ -804,6 +981,7 @@ int cfmpc_project_psd_ex(int n, double *A, int lda, double eps, int max_sweeps, 
         write_component(m, w.members + w.start[c], A, lda, eps, w.st_mode[s], w.st_kv[s],
                         w.U + w.st_off[s], w.p);
     }
+    mirror_lower(n, A, lda);
     return lifted;
 }
 
