@@ -712,18 +712,24 @@ static void sturm_counts(int n, const double *d, const double *e2, const double 
 #endif
 
 /* Eigenvalues number first .. first+g-1 (0-based, ascending; g <= NLANE) of the n x n
- * tridiagonal (d, e2), all known to lie in [a, b], by multisection: each eigenvalue gets
- * NLANE / g lanes per Sturm pass. Each result is within atol (+ relative round-off) of an
+ * tridiagonal (d, e2), all known to lie in [a, b], by multisection: one Sturm pass at the
+ * np (<= NLANE) ascending probes inside (a, b) brackets them all, then each eigenvalue
+ * gets NLANE / g lanes per pass. Each result is within atol (+ relative round-off) of an
  * exact eigenvalue of a slightly perturbed T. */
 static void bisect_group(int n, const double *d, const double *e2, int first, int g, double a,
-                         double b, double atol, double *out)
+                         double b, const double *probe, int np, double atol, double *out)
 {
     const int s = NLANE / g;
     double lo[NLANE], hi[NLANE], x[NLANE];
     int cnt[NLANE], act[NLANE];
+    for (int l = 0; l < NLANE; l++) x[l] = l < np ? probe[l] : b;
+    sturm_counts(n, d, e2, x, cnt);
     for (int j = 0; j < g; j++) {
-        lo[j] = a;
-        hi[j] = b;
+        const int target = first + j + 1;
+        int t = 0;
+        while (t < np && cnt[t] < target) t++;
+        lo[j] = t > 0 ? x[t - 1] : a;
+        hi[j] = t < np ? x[t] : b;
     }
     for (int pass = 0; pass < 200; pass++) {
         int active = 0;
@@ -751,16 +757,6 @@ static void bisect_group(int n, const double *d, const double *e2, int first, in
     for (int j = 0; j < g; j++) out[j] = 0.5 * (lo[j] + hi[j]);
 }
 
-/* Number of eigenvalues of the tridiagonal (d, e2) below x. */
-static int count_below(int n, const double *d, const double *e2, double x)
-{
-    double xs[NLANE];
-    int cnt[NLANE];
-    for (int l = 0; l < NLANE; l++) xs[l] = x;
-    sturm_counts(n, d, e2, xs, cnt);
-    return cnt[0];
-}
-
 static void sort_ascending(int k, double *v)
 {
     for (int i = 1; i < k; i++) {
@@ -772,6 +768,46 @@ static void sort_ascending(int k, double *v)
         }
         v[j + 1] = t;
     }
+}
+
+/* First Sturm probes (ascending, inside (a, b)) where the wanted eigenvalues are expected:
+ * below eps (MODE_LIFT) they are mostly round-off around 0 or tiny weights, so the probes
+ * are log-spaced on both sides of 0; above eps they are log-spaced up to b. */
+static int make_probes(int mode, double a, double b, double eps_s, double tn, double atol,
+                       double *probe)
+{
+    double p[NLANE];
+    int np = 0;
+    if (mode == MODE_LIFT) {
+        static const double neg[] = {1.0 / 8, 1e-4, 1e-8, 1e-12};
+        static const double pos[] = {0.5, 1e-1, 1e-2, 1e-3, 1e-5, 1e-8};
+        for (int i = 0; i < 4; i++) p[np++] = -neg[i] * tn;
+        p[np++] = -4.0 * atol;
+        p[np++] = 4.0 * atol;
+        for (int i = 0; i < 6; i++) p[np++] = pos[i] * eps_s;
+    } else if (eps_s > 0.0 && b > eps_s) {
+        const double r = pow(b / eps_s, 1.0 / (NLANE + 1));
+        double v = eps_s;
+        for (int i = 0; i < NLANE; i++) p[np++] = (v *= r);
+    } else {
+        for (int i = 0; i < NLANE; i++) p[np++] = a + (b - a) * (i + 1) / (NLANE + 1);
+    }
+    sort_ascending(np, p);
+    int k = 0;
+    for (int i = 0; i < np; i++) {
+        if (p[i] > a && p[i] < b && (k == 0 || p[i] > probe[k - 1])) probe[k++] = p[i];
+    }
+    return k;
+}
+
+/* Number of eigenvalues of the tridiagonal (d, e2) below x. */
+static int count_below(int n, const double *d, const double *e2, double x)
+{
+    double xs[NLANE];
+    int cnt[NLANE];
+    for (int l = 0; l < NLANE; l++) xs[l] = x;
+    sturm_counts(n, d, e2, xs, cnt);
+    return cnt[0];
 }
 
 /* ---------------------------------------------------------------------------------- */
@@ -861,12 +897,14 @@ static int project_component(int m, const int *idx, const double *A, int lda, do
                 gl = MIN(gl, d[i] - r);
                 gu = MAX(gu, d[i] + r);
             }
-            const double slack = 4.0 * ULP * tnorm * f;
+            const double slack = 4.0 * ULP * tnorm * f, atol = 2.0 * ULP * tnorm * f;
             const double a = mode == MODE_LIFT ? gl - slack : eps_s;
             const double b = mode == MODE_LIFT ? eps_s : gu + slack;
+            double probe[NLANE];
+            const int np = make_probes(mode, a, b, eps_s, tnorm * f, atol, probe);
             for (int j0 = 0; j0 < ks; j0 += NLANE) {
                 const int g = ks - j0 < NLANE ? ks - j0 : NLANE;
-                bisect_group(bs, d + lo, e2 + lo, first + j0, g, a, b, 2.0 * ULP * tnorm * f,
+                bisect_group(bs, d + lo, e2 + lo, first + j0, g, a, b, probe, np, atol,
                              sel + j0);
             }
         } else {
