@@ -32,9 +32,11 @@
 #ifdef CFMPC_OMP_SIMD
 #define PRAGMA_(x) _Pragma(#x)
 #define SIMD_SUM(v) PRAGMA_(omp simd reduction(+ : v))
+#define SIMD_SUM2(u, v) PRAGMA_(omp simd reduction(+ : u, v))
 #define SIMD_MAX(v) PRAGMA_(omp simd reduction(max : v))
 #else
 #define SIMD_SUM(v)
+#define SIMD_SUM2(u, v)
 #define SIMD_MAX(v)
 #endif
 #define MAX(a, b) ((a) > (b) ? (a) : (b))
@@ -239,13 +241,21 @@ static void gather_lower(int m, const int *idx, const double *A, int lda, double
 
 /* Cholesky factorization of B - shift I in place (left-looking). Returns 1 if every
  * pivot is positive, i.e. B - shift I is positive definite up to round-off. */
-static int cholesky_shifted(int m, double *B, double shift)
+static int cholesky_shifted(int m, double *restrict B, double shift)
 {
     for (int j = 0; j < m; j++) {
-        double *cj = B + (size_t)j * m;
+        double *restrict cj = B + (size_t)j * m;
         cj[j] -= shift;
-        for (int k = 0; k < j; k++) {
-            const double *ck = B + (size_t)k * m;
+        int k = 0;
+        for (; k + 4 <= j; k += 4) { /* four previous columns per sweep over cj */
+            const double *restrict c0 = B + (size_t)k * m, *restrict c1 = c0 + m;
+            const double *restrict c2 = c1 + m, *restrict c3 = c2 + m;
+            const double l0 = c0[j], l1 = c1[j], l2 = c2[j], l3 = c3[j];
+            for (int i = j; i < m; i++)
+                cj[i] -= (l0 * c0[i] + l1 * c1[i]) + (l2 * c2[i] + l3 * c3[i]);
+        }
+        for (; k < j; k++) {
+            const double *restrict ck = B + (size_t)k * m;
             const double ljk = ck[j];
             for (int i = j; i < m; i++) cj[i] -= ljk * ck[i];
         }
@@ -328,7 +338,7 @@ static void symv_lower(int len, const double *restrict A, int lda, const double 
  * Step i's rank-2 update of the trailing matrix and step i+1's product of it with the next
  * reflector are done in one pass over the trailing matrix. */
 static void tridiagonalize(int m, double *restrict B, double *restrict d, double *restrict e,
-                           double *restrict tau, double *restrict p, double *restrict pn)
+                           double *restrict tau, double *p, double *pn)
 {
     if (m > 2) {
         double beta;
@@ -379,7 +389,34 @@ static void tridiagonalize(int m, double *restrict B, double *restrict d, double
             const double *restrict vs = A22; /* vs[r] = vn[r - 1] */
             double *restrict ps = pn - 1;    /* ps[r] = pn[r - 1] */
             for (int r = 1; r < len; r++) ps[r] = 0.0;
-            for (int c = 1; c < len; c++) {
+            int c = 1;
+            for (; c + 1 < len; c += 2) { /* two columns per sweep: shared loads of v, w, vn */
+                double *restrict ca = A22 + (size_t)c * m, *restrict cb = ca + m;
+                const double va = v[c], wa = w[c], vna = vs[c];
+                const double vb = v[c + 1], wb = w[c + 1], vnb = vs[c + 1];
+                const double da = ca[c] - (v[c] * wa + w[c] * va);
+                ca[c] = da;
+                const double oa = ca[c + 1] - (v[c + 1] * wa + w[c + 1] * va);
+                ca[c + 1] = oa;
+                const double db = cb[c + 1] - (v[c + 1] * wb + w[c + 1] * vb);
+                cb[c + 1] = db;
+                ps[c + 1] += oa * vna;
+                double acca = da * vna + oa * vs[c + 1], accb = db * vnb;
+                SIMD_SUM2(acca, accb)
+                for (int r = c + 2; r < len; r++) {
+                    const double vr = v[r], wr = w[r], vsr = vs[r];
+                    const double xa = ca[r] - (vr * wa + wr * va);
+                    const double xb = cb[r] - (vr * wb + wr * vb);
+                    ca[r] = xa;
+                    cb[r] = xb;
+                    ps[r] += xa * vna + xb * vnb;
+                    acca += xa * vsr;
+                    accb += xb * vsr;
+                }
+                ps[c] += acca;
+                ps[c + 1] += accb;
+            }
+            for (; c < len; c++) {
                 double *restrict col = A22 + (size_t)c * m;
                 const double vc = v[c], wc = w[c], vnc = vs[c];
                 const double diag = col[c] - (v[c] * wc + w[c] * vc);
@@ -394,7 +431,9 @@ static void tridiagonalize(int m, double *restrict B, double *restrict d, double
                 }
                 ps[c] += acc;
             }
-            memcpy(p, pn, (size_t)(len - 1) * sizeof(double));
+            double *tmp = p; /* the next step's product is in pn */
+            p = pn;
+            pn = tmp;
         } else {
             for (int c = 1; c < len; c++) {
                 double *restrict col = A22 + (size_t)c * m;
