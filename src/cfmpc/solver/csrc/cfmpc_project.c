@@ -18,6 +18,9 @@
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
+#ifdef __AVX__
+#include <immintrin.h>
+#endif
 
 #define ULP DBL_EPSILON            /* 2^-52 */
 #define DEFAULT_SWEEPS 30          /* QL iterations allowed per eigenvalue */
@@ -138,7 +141,15 @@ static int scan_lower(int n, const double *A, int lda, work_t *w)
         for (int q = (j + 1) >> 6; q < nw; q++) {
             const int i0 = q * 64 > j + 1 ? q * 64 : j + 1, i1 = MIN(n, q * 64 + 64);
             uint64_t word = 0;
-            for (int i = i0; i < i1; i++) word |= (uint64_t)(col[i] != 0.0) << (i & 63);
+            int i = i0;
+#ifdef __AVX__
+            const __m256d zero = _mm256_setzero_pd();
+            for (; i + 4 <= i1; i += 4) {
+                const __m256d nz = _mm256_cmp_pd(_mm256_loadu_pd(col + i), zero, _CMP_NEQ_UQ);
+                word |= (uint64_t)_mm256_movemask_pd(nz) << (i & 63);
+            }
+#endif
+            for (; i < i1; i++) word |= (uint64_t)(col[i] != 0.0) << (i & 63);
             bits[q] = word;
         }
     }
@@ -566,14 +577,14 @@ static void tri_lu(int n, const double *d, const double *e, double sigma, double
 static void tri_solve(int n, const double *u0, const double *u1, const double *u2,
                       const double *lm, const int *piv, double *x)
 {
+    double cur = x[0]; /* row i of the partially eliminated right-hand side */
     for (int i = 0; i + 1 < n; i++) {
-        if (piv[i]) {
-            const double t = x[i];
-            x[i] = x[i + 1];
-            x[i + 1] = t;
-        }
-        x[i + 1] -= lm[i] * x[i];
+        const double nxt = x[i + 1];
+        const double top = piv[i] ? nxt : cur, bot = piv[i] ? cur : nxt; /* branch-free */
+        x[i] = top;
+        cur = bot - lm[i] * top;
     }
+    x[n - 1] = cur;
     x[n - 1] *= u0[n - 1];
     x[n - 2] = (x[n - 2] - u1[n - 2] * x[n - 1]) * u0[n - 2];
     for (int i = n - 3; i >= 0; i--) x[i] = (x[i] - u1[i] * x[i + 1] - u2[i] * x[i + 2]) * u0[i];
