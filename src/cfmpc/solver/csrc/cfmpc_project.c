@@ -5,11 +5,13 @@
  *   1x1 block: a = max(a, eps);
  *   some diagonal >= eps and a Cholesky factorization of B - eps I succeeds: B >= eps I,
  *     nothing to do;
- *   otherwise: Householder tridiagonalization B = Q T Q^T, eigenvalues of T by implicit QL
- *     (no vectors), and k = #{l < eps}. Then either the k eigenvectors of the small
- *     eigenvalues (B' = B + sum (eps - l) v v^T) or, when k > m / 2, the m - k others
- *     (B' = eps I + sum (l - eps) v v^T) are computed by inverse iteration on T
- *     (orthogonalised inside clusters) and transformed back with the reflectors.
+ *   otherwise: Householder tridiagonalization B = Q T Q^T (T split where an off-diagonal is
+ *     below round-off) and k = #{l < eps} from Sturm counts. Then either the k eigenpairs
+ *     of the small eigenvalues (B' = B + sum (eps - l) v v^T) or, when k > m / 2, the
+ *     m - k others (B' = eps I + sum (l - eps) v v^T) are computed: the eigenvalues by
+ *     multisection with vectorised Sturm counts (implicit QL without vectors instead when
+ *     a block wants more than BISECT_MAX of them), the vectors by inverse iteration on T
+ *     (orthogonalised inside clusters), transformed back with the reflectors.
  * All results are staged in the workspace and written to A only after every component has
  * succeeded, so a failure leaves A symmetrised but otherwise as it was. */
 #include "cfmpc_project.h"
@@ -54,18 +56,16 @@ typedef struct {
     double *d;     /* n: diagonal of T (scaled) */
     double *e;     /* n: off-diagonal of T (scaled), e[i] couples i and i+1 */
     double *tau;   /* n: reflector factors */
-    double *p;     /* n: symv result / scratch */
+    double *p;     /* n: symv result, column weights, scratch */
     double *lam;   /* n: eigenvalues of T (per unreduced block) */
     double *escr;  /* n: QL scratch */
     double *sel;   /* n: selected eigenvalues of one block, ascending */
     double *e2;    /* n: squared off-diagonal of T (Sturm counts) */
-    double *x;     /* n: inverse iteration vector */
+    double *x;     /* n: inverse iteration vector; tridiagonalization scratch */
     double *u0, *u1, *u2, *lm; /* n each: LU factors of T - sigma I */
     uint64_t *nbr; /* n*nw: bit set of the lower-triangle nonzeros of each column */
     uint64_t *cm;  /* (n+2)*nw: vertex sets of the components found so far */
     int nw;        /* 64-bit words per bit set */
-    int *comp;     /* n: scratch */
-    int *queue;    /* n: scratch */
     int *members;  /* n: indices sorted by component, ascending inside each */
     int *start;    /* n+1: component c is members[start[c] .. start[c+1]) */
     int *piv;      /* n: row interchanges of the tridiagonal LU */
@@ -75,7 +75,7 @@ typedef struct {
     int *st_mode;  /* n:   MODE_LIFT or MODE_COMPLEMENT */
 } work_t;
 
-enum { N_DOUBLE_VECS = 14, N_INT_VECS = 9 };
+enum { N_DOUBLE_VECS = 13, N_INT_VECS = 7 };
 
 static size_t bitset_words(int n) { return ((size_t)n + 63) / 64; }
 
@@ -101,11 +101,11 @@ static void work_layout(int n, void *raw, work_t *w)
     dp += nn * nn;
     w->U = dp;
     dp += nn * nn;
-    double **vecs[N_DOUBLE_VECS] = {&w->d,   &w->e,    &w->tau, &w->p,  &w->lam,
-                                    &w->escr, &w->sel, &w->x,   &w->u0, &w->u1,
-                                    &w->u2,  &w->lm,   &w->e2,  NULL};
+    double **vecs[N_DOUBLE_VECS] = {&w->d,  &w->e,  &w->tau, &w->p,  &w->lam,
+                                    &w->escr, &w->sel, &w->x, &w->u0, &w->u1,
+                                    &w->u2, &w->lm, &w->e2};
     for (int i = 0; i < N_DOUBLE_VECS; i++) {
-        if (vecs[i]) *vecs[i] = dp;
+        *vecs[i] = dp;
         dp += nn;
     }
     uint64_t *up = (uint64_t *)dp;
@@ -115,8 +115,8 @@ static void work_layout(int n, void *raw, work_t *w)
     w->cm = up; /* n sets, one being built, and the union of all */
     up += (nn + 2) * (size_t)w->nw;
     int *ip = (int *)up;
-    int **ivecs[N_INT_VECS] = {&w->comp,    &w->queue,  &w->members, &w->piv,  &w->st_comp,
-                               &w->st_off,  &w->st_kv,  &w->st_mode, &w->start};
+    int **ivecs[N_INT_VECS] = {&w->members, &w->piv,   &w->st_comp, &w->st_off,
+                               &w->st_kv,   &w->st_mode, &w->start};
     for (int i = 0; i < N_INT_VECS; i++) {
         *ivecs[i] = ip;
         ip += nn;
@@ -154,6 +154,20 @@ static int scan_lower(int n, const double *A, int lda, work_t *w)
         }
     }
     return probe == 0.0;
+}
+
+static int lowest_bit(uint64_t word) /* word != 0 */
+{
+#if defined(__GNUC__)
+    return __builtin_ctzll(word);
+#else
+    int b = 0;
+    while (!(word & 1)) {
+        word >>= 1;
+        b++;
+    }
+    return b;
+#endif
 }
 
 /* Connected components of the graph with an edge i-j for every a_ij != 0 (i > j), from
@@ -209,7 +223,7 @@ static int find_components(int n, work_t *w)
         for (int q = 0; q < nw; q++) {
             uint64_t word = set[q];
             while (word) {
-                w->members[at++] = q * 64 + __builtin_ctzll(word);
+                w->members[at++] = q * 64 + lowest_bit(word);
                 word &= word - 1;
             }
         }
