@@ -294,3 +294,21 @@ def test_agrees_with_acados_project() -> None:
         v, d, e = np.empty(n * n), np.empty(n), np.empty(n)
         acados.acados_project(n, a.ctypes.data, v.ctypes.data, d.ctypes.data, e.ctypes.data, EPS)
         assert np.abs(ours - a).max() <= TOL * max(1.0, np.abs(h).max())
+
+
+@pytest.mark.parametrize("eps", [0.0, -0.5, 1e-10, 1e-2, 1e3])
+def test_other_eps(eps: float) -> None:
+    rng = np.random.default_rng(13)
+    for n in (7, 40):
+        h = planted(planted_spectrum(n, rng) - 0.25 * (eps < 0), rng)
+        out, _ = check(h, eps)
+        if eps > 10.0:
+            assert np.allclose(out, eps * np.eye(n), rtol=0.0, atol=TOL * eps)
+
+
+@pytest.mark.parametrize("scale", [1e-150, 1e150])
+def test_extreme_magnitudes(scale: float) -> None:
+    rng = np.random.default_rng(17)
+    h = planted(planted_spectrum(25, rng), rng)
+    check(scale * h, EPS * scale)
+    check(scale * h, EPS)

@@ -702,11 +702,15 @@ static int inverse_iteration(int n, const double *d, const double *e, double one
  * changes of p_{-1} = 1, p_0 = d_0 - x, p_i = (d_i - x) p_{i-1} - e2_{i-1} p_{i-2} (the
  * leading principal minors of T - x I; p_i = 0 counts as positive). Division-free (a
  * chain of one FMA per step, the lanes vectorise); backward stable like the ratio form.
- * With ||T|| <= 1 the pair (p_{i-1}, p_i) grows at most 3x per step and, as e2 >=
- * (ULP/2)^2 inside an unreduced block, shrinks at most ~1e-33x per step, so an exact
- * power-of-two rescaling every RESCALE steps keeps it in range. */
+ * With ||T|| <= 1 and |x| <= 2 the pair (p_{i-1}, p_i) grows at most ~3.3x per step and,
+ * as e2 >= (ULP/2)^2 inside an unreduced block, shrinks at most ~1e-33x per step, so an
+ * exact power-of-two rescaling every RESCALE steps keeps it in range. */
 #define NLANE 12
 #define RESCALE 8
+
+/* Shifts outside [-2, 2] count like +-2 (all eigenvalues lie in [-1, 1]); clamping keeps
+ * the growth bound above. */
+static double clamp_shift(double x) { return x < -2.0 ? -2.0 : (x > 2.0 ? 2.0 : x); }
 #if defined(__GNUC__)
 /* Four lanes per vector (GCC/Clang vector extension: AVX when enabled, else SSE2 pairs). */
 typedef double v4d __attribute__((vector_size(32)));
@@ -721,7 +725,7 @@ static void sturm_counts(int n, const double *d, const double *e2, const double 
         v4d pm[NV], pc[NV], xs[NV];
         v4i c[NV];
         for (int v = 0; v < NV; v++) {
-            memcpy(&xs[v], x + chunk + 4 * v, sizeof(v4d));
+            for (int l = 0; l < 4; l++) xs[v][l] = clamp_shift(x[chunk + 4 * v + l]);
             pm[v] = (v4d){1.0, 1.0, 1.0, 1.0};
             pc[v] = d[0] - xs[v];
             c[v] = -(v4i)(pc[v] < 0.0);
@@ -756,10 +760,11 @@ static void sturm_counts(int n, const double *d, const double *e2, const double 
 static void sturm_counts(int n, const double *d, const double *e2, const double *x, int *cnt)
 {
     for (int l = 0; l < NLANE; l++) {
-        double pm = 1.0, pc = d[0] - x[l];
+        const double xl = clamp_shift(x[l]);
+        double pm = 1.0, pc = d[0] - xl;
         int c = pc < 0.0;
         for (int i = 1; i < n; i++) {
-            const double pn = (d[i] - x[l]) * pc - e2[i - 1] * pm;
+            const double pn = (d[i] - xl) * pc - e2[i - 1] * pm;
             c += (pn < 0.0) != (pc < 0.0);
             pm = pc;
             pc = pn;
@@ -962,8 +967,8 @@ static int project_component(int m, const int *idx, const double *A, int lda, do
                 gu = MAX(gu, d[i] + r);
             }
             const double slack = 4.0 * ULP * tnorm * f, atol = 2.0 * ULP * tnorm * f;
-            const double a = mode == MODE_LIFT ? gl - slack : eps_s;
-            const double b = mode == MODE_LIFT ? eps_s : gu + slack;
+            const double a = mode == MODE_LIFT ? gl - slack : MAX(eps_s, gl - slack);
+            const double b = mode == MODE_LIFT ? MIN(eps_s, gu + slack) : gu + slack;
             double probe[NLANE];
             const int np = make_probes(mode, a, b, eps_s, tnorm * f, atol, probe);
             for (int j0 = 0; j0 < ks; j0 += NLANE) {
