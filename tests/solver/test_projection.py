@@ -312,3 +312,25 @@ def test_extreme_magnitudes(scale: float) -> None:
     h = planted(planted_spectrum(25, rng), rng)
     check(scale * h, EPS * scale)
     check(scale * h, EPS)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_high_multiplicity(seed: int) -> None:
+    """Eigenvalues of multiplicity up to ~n/5 on both sides of eps (tight clusters that an
+    unreduced tridiagonal only resolves at round-off level)."""
+    rng = np.random.default_rng(400 + seed)
+    n = int(rng.integers(5, 61))
+    vals = rng.choice([0.0, EPS, EPS * (1 + 1e-15), 1e-12, 2.0], n)
+    check(planted(vals, rng) * 10.0 ** rng.uniform(-3.0, 3.0))
+
+
+@pytest.mark.parametrize("n", [5, 21, 41, 60])
+def test_wilkinson_and_graded(n: int) -> None:
+    rng = np.random.default_rng(n)
+    m = n // 2
+    w = np.diag(np.abs(np.arange(-m, n - m)).astype(float))
+    w += np.diag(np.ones(n - 1), 1) + np.diag(np.ones(n - 1), -1)
+    perm = rng.permutation(n)
+    check(w[np.ix_(perm, perm)], 1.0)
+    g = rng.standard_normal((n, n)) * 10.0 ** rng.uniform(-8.0, 0.0, (1, n))
+    check(g @ g.T)

@@ -25,7 +25,6 @@ _ERRORS = {
     -1: "invalid arguments",
     -2: "the lower triangle holds a NaN or an infinity",
     -3: "the tridiagonal QL iteration did not converge",
-    -4: "inverse iteration did not converge",
 }
 
 

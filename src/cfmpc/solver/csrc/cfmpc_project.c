@@ -9,9 +9,10 @@
  *     below round-off) and k = #{l < eps} from Sturm counts. Then either the k eigenpairs
  *     of the small eigenvalues (B' = B + sum (eps - l) v v^T) or, when k > m / 2, the
  *     m - k others (B' = eps I + sum (l - eps) v v^T) are computed: the eigenvalues by
- *     multisection with vectorised Sturm counts (implicit QL without vectors instead when
- *     a block wants more than BISECT_MAX of them), the vectors by inverse iteration on T
- *     (orthogonalised inside clusters), transformed back with the reflectors.
+ *     multisection with vectorised Sturm counts, the vectors by inverse iteration on T
+ *     (orthogonalised inside clusters); a block of T that wants more than BISECT_MAX pairs,
+ *     or a cluster inverse iteration cannot resolve, is instead decomposed fully by
+ *     implicit QL with vectors. The vectors are transformed back with the reflectors.
  * All results are staged in the workspace and written to A only after every component has
  * succeeded, so a failure leaves A symmetrised but otherwise as it was. */
 #include "cfmpc_project.h"
@@ -27,10 +28,11 @@
 #define ULP DBL_EPSILON            /* 2^-52 */
 #define DEFAULT_SWEEPS 30          /* QL iterations allowed per eigenvalue */
 #define INVIT_MAX_ITS 5            /* inverse iteration solves per vector */
-#define INVIT_EXTRA 2              /* solves after the growth test first passes */
+#define INVIT_EXTRA 2              /* solves after the residual test first passes */
 #define TINY_PIVOT 1e-280          /* inverse iteration: pivot floor relative to max|U| */
+#define RESID_TOL 4.0              /* accepted residual: RESID_TOL * n * ULP * ||T||_1 */
 #define CLUSTER_RTOL 1e-3          /* eigenvalues closer than this * ||T||_1: one cluster */
-#define BISECT_MAX 32              /* more eigenvalues wanted in a block: QL for all */
+#define BISECT_MAX 32              /* more eigenpairs wanted in a block: QL with vectors */
 
 /* Vectorisable reductions: with -fopenmp-simd (the build defines CFMPC_OMP_SIMD then) the
  * compiler may reassociate these sums; otherwise they stay scalar. */
@@ -53,12 +55,13 @@ enum { MODE_LIFT = 0, MODE_COMPLEMENT = 1 };
 typedef struct {
     double *W;     /* n*n: copy of one component (Cholesky test, then reflectors) */
     double *U;     /* n*n: staged update columns of all components */
+    double *Zf;    /* n*n: eigenvectors of one tridiagonal block (QL path) */
     double *d;     /* n: diagonal of T (scaled) */
     double *e;     /* n: off-diagonal of T (scaled), e[i] couples i and i+1 */
     double *tau;   /* n: reflector factors */
     double *p;     /* n: symv result, column weights, scratch */
     double *lam;   /* n: eigenvalues of T (per unreduced block) */
-    double *escr;  /* n: QL scratch */
+    double *escr;  /* n: QL scratch; best inverse iteration iterate */
     double *sel;   /* n: selected eigenvalues of one block, ascending */
     double *e2;    /* n: squared off-diagonal of T (Sturm counts) */
     double *x;     /* n: inverse iteration vector; tridiagonalization scratch */
@@ -82,7 +85,7 @@ static size_t bitset_words(int n) { return ((size_t)n + 63) / 64; }
 static size_t work_bytes(int n)
 {
     size_t nn = (size_t)n;
-    return (2 * nn * nn + N_DOUBLE_VECS * nn) * sizeof(double) +
+    return (3 * nn * nn + N_DOUBLE_VECS * nn) * sizeof(double) +
            (2 * nn + 2) * bitset_words(n) * sizeof(uint64_t) +
            (N_INT_VECS * nn + 1) * sizeof(int);
 }
@@ -100,6 +103,8 @@ static void work_layout(int n, void *raw, work_t *w)
     w->W = dp;
     dp += nn * nn;
     w->U = dp;
+    dp += nn * nn;
+    w->Zf = dp;
     dp += nn * nn;
     double **vecs[N_DOUBLE_VECS] = {&w->d,  &w->e,  &w->tau, &w->p,  &w->lam,
                                     &w->escr, &w->sel, &w->x, &w->u0, &w->u1,
@@ -500,11 +505,13 @@ static void apply_q(int m, const double *B, const double *tau, int k, double *Z)
 /* ---------------------------------------------------------------------------------- */
 /* Symmetric tridiagonal kernels (one unreduced block, values scaled to ||T|| ~ 1).      */
 
-/* Eigenvalues of the n x n tridiagonal (d, e) by implicit QL with Wilkinson shifts; d is
- * overwritten by them (unordered), e (length n, e[n-1] scratch) is destroyed.
- * Off-diagonals below tol count as zero. Returns 0, or -1 if the budget of max_sweeps * n
- * QL iterations is exhausted. */
-static int ql_eigenvalues(int n, double *d, double *e, double tol, int max_sweeps)
+/* Eigen-decomposition of the n x n tridiagonal (d, e) by implicit QL with Wilkinson
+ * shifts: d is overwritten by the eigenvalues (unordered), the columns of Z (n x n, leading
+ * dimension ldz, identity on entry) by the eigenvectors; e (length n, e[n-1] scratch) is
+ * destroyed. Off-diagonals below tol count as zero. Returns 0, or -1 if the budget of
+ * max_sweeps * n QL iterations is exhausted. */
+static int ql_vectors(int n, double *d, double *e, double *Z, int ldz, double tol,
+                      int max_sweeps)
 {
     long budget = (long)max_sweeps * n;
     e[n - 1] = 0.0;
@@ -536,6 +543,12 @@ static int ql_eigenvalues(int n, double *d, double *e, double tol, int max_sweep
                 p = s * r;
                 d[i + 1] = g + p;
                 g = c * r - b;
+                double *restrict zi = Z + (size_t)i * ldz, *restrict zn = zi + ldz;
+                for (int k = 0; k < n; k++) { /* columns i, i+1 <- their rotation */
+                    const double t = zn[k];
+                    zn[k] = s * zi[k] + c * t;
+                    zi[k] = c * zi[k] - s * t;
+                }
             }
             if (i >= l) continue;
             d[l] -= p;
@@ -544,6 +557,29 @@ static int ql_eigenvalues(int n, double *d, double *e, double tol, int max_sweep
         }
     }
     return 0;
+}
+
+/* The wanted eigenpairs of one unreduced block (d, e) of size n from its full QL
+ * eigen-decomposition (Zf: n x n scratch): their eigenvalues go to sel, their vectors to the
+ * columns of Z (leading dimension ldz, m rows zeroed by the caller beyond the block).
+ * Returns the number of pairs, or CFMPC_PROJECT_EQL. */
+static int block_by_ql(int n, const double *d, const double *e, int mode, double eps_s,
+                       double tol, int max_sweeps, double *Z, int ldz, double *sel, work_t *w)
+{
+    double *lam = w->lam, *escr = w->escr, *Zf = w->Zf;
+    memcpy(lam, d, (size_t)n * sizeof(double));
+    memcpy(escr, e, (size_t)n * sizeof(double));
+    memset(Zf, 0, (size_t)n * n * sizeof(double));
+    for (int i = 0; i < n; i++) Zf[(size_t)i * (n + 1)] = 1.0;
+    if (ql_vectors(n, lam, escr, Zf, n, tol, max_sweeps) != 0) return CFMPC_PROJECT_EQL;
+    int t = 0;
+    for (int i = 0; i < n; i++) {
+        if ((lam[i] < eps_s) != (mode == MODE_LIFT)) continue;
+        sel[t] = lam[i];
+        memcpy(Z + (size_t)t * ldz, Zf + (size_t)i * n, (size_t)n * sizeof(double));
+        t++;
+    }
+    return t;
 }
 
 /* LU factorization with partial pivoting of T - sigma I (n x n tridiagonal, n >= 2):
@@ -604,6 +640,20 @@ static void tri_solve(int n, const double *u0, const double *u1, const double *u
     for (int i = n - 3; i >= 0; i--) x[i] = (x[i] - u1[i] * x[i + 1] - u2[i] * x[i + 2]) * u0[i];
 }
 
+/* ||(T - sigma I) x||_2 for the n x n tridiagonal (d, e), n >= 2. */
+static double tri_residual(int n, const double *d, const double *e, double sigma,
+                           const double *x)
+{
+    double r0 = (d[0] - sigma) * x[0] + e[0] * x[1];
+    double s = r0 * r0;
+    for (int i = 1; i + 1 < n; i++) {
+        const double r = e[i - 1] * x[i - 1] + (d[i] - sigma) * x[i] + e[i] * x[i + 1];
+        s += r * r;
+    }
+    const double rn = e[n - 2] * x[n - 2] + (d[n - 1] - sigma) * x[n - 1];
+    return sqrt(s + rn * rn);
+}
+
 static double next_uniform(uint64_t *state) /* in (-1, 1) */
 {
     uint64_t s = *state;
@@ -639,23 +689,22 @@ static int inverse_iteration(int n, const double *d, const double *e, double one
         return 0;
     }
     const double ortol = CLUSTER_RTOL * onenrm;
-    const double growth_min = sqrt(0.1 / n);
+    const double res_tol = RESID_TOL * n * ULP * onenrm; /* accepted ||(T - sigma) z||_2 */
     const double rhs_norm = n * onenrm * ULP;
     double *x = w->x;
     int cluster_start = 0;
-    double sigma_prev = 0.0;
     for (int j = 0; j < k; j++) {
-        double sigma = lam[j];
-        if (j > 0) {
-            const double pertol = 10.0 * ULP * fabs(sigma);
-            if (sigma - sigma_prev < pertol) sigma = sigma_prev + pertol;
-            if (sigma - sigma_prev > ortol) cluster_start = j;
-        }
+        const double sigma = lam[j];
+        if (j > 0 && sigma - lam[j - 1] > ortol) cluster_start = j;
         /* Pivots are floored far below round-off first, so that eigenvalues closer than
          * round-off still get their own directions; should that overflow, again with the
          * conventional floor of ULP * max|U|. */
+        /* The iterate with the smallest residual is kept: inside a cluster that is
+         * degenerate at round-off level, further solves can bring the directions of the
+         * earlier members back faster than the orthogonalisation removes them. */
+        double *best = w->escr, best_res = INFINITY;
         int converged = 0;
-        for (int attempt = 0; attempt < 2 && !converged; attempt++) {
+        for (int attempt = 0; attempt < 2 && !converged && !(best_res <= res_tol); attempt++) {
             tri_lu(n, d, e, sigma, attempt == 0 ? TINY_PIVOT : ULP, w->u0, w->u1, w->u2, w->lm,
                    w->piv);
             for (int i = 0; i < n; i++) x[i] = next_uniform(rng);
@@ -674,25 +723,34 @@ static int inverse_iteration(int n, const double *d, const double *e, double one
                 const double inv = 1.0 / amax;
                 for (int i = 0; i < n; i++) x[i] *= inv;
                 orthogonalize(n, j - cluster_start, Z + (size_t)cluster_start * ldz, ldz, x);
-                double rest = 0.0; /* max|x| left after the orthogonalisation, <= 1 */
-                SIMD_MAX(rest)
-                for (int i = 0; i < n; i++) rest = MAX(rest, fabs(x[i]));
-                if (amax * rest >= growth_min && ++passes > INVIT_EXTRA) {
+                double s2 = 0.0;
+                SIMD_SUM(s2)
+                for (int i = 0; i < n; i++) s2 += x[i] * x[i];
+                if (s2 == 0.0) { /* annihilated by the orthogonalisation */
+                    x[j % n] = 1.0;
+                    continue;
+                }
+                /* converged when z = x / ||x|| has a residual at round-off level: then the
+                 * error it brings into the projection is of that size too */
+                const double res = tri_residual(n, d, e, sigma, x) / sqrt(s2);
+                if (res < best_res) {
+                    best_res = res;
+                    memcpy(best, x, (size_t)n * sizeof(double));
+                }
+                if (res <= res_tol && ++passes > INVIT_EXTRA) {
                     converged = 1;
                     break;
                 }
-                if (rest == 0.0) x[j % n] = 1.0; /* annihilated by the orthogonalisation */
             }
         }
-        if (!converged) return -1;
-        orthogonalize(n, j - cluster_start, Z + (size_t)cluster_start * ldz, ldz, x);
+        if (!(best_res <= res_tol)) return -1;
+        orthogonalize(n, j - cluster_start, Z + (size_t)cluster_start * ldz, ldz, best);
         double s2 = 0.0;
         SIMD_SUM(s2)
-        for (int i = 0; i < n; i++) s2 += x[i] * x[i];
+        for (int i = 0; i < n; i++) s2 += best[i] * best[i];
         const double inv = 1.0 / sqrt(s2);
         double *zj = Z + (size_t)j * ldz;
-        for (int i = 0; i < n; i++) zj[i] = x[i] * inv;
-        sigma_prev = sigma;
+        for (int i = 0; i < n; i++) zj[i] = best[i] * inv;
     }
     return 0;
 }
@@ -957,8 +1015,12 @@ static int project_component(int m, const int *idx, const double *A, int lda, do
             lo = hi + 1;
             continue;
         }
+        double *Zb = Ucols + (size_t)kv * m;
+        int got = ks; /* pairs found: ks, or what QL puts on the wanted side of eps */
         if (bs == 1) {
             sel[0] = d[lo];
+            memset(Zb, 0, (size_t)m * sizeof(double));
+            Zb[lo] = 1.0;
         } else if (ks <= BISECT_MAX) {
             double gl = d[lo], gu = d[lo];
             for (int i = lo; i <= hi; i++) {
@@ -976,25 +1038,22 @@ static int project_component(int m, const int *idx, const double *A, int lda, do
                 bisect_group(bs, d + lo, e2 + lo, first + j0, g, a, b, probe, np, atol,
                              sel + j0);
             }
+            memset(Zb, 0, (size_t)ks * m * sizeof(double));
+            if (inverse_iteration(bs, d + lo, e + lo, tnorm * f, ks, sel, Zb + lo, m, w,
+                                  &rng) != 0)
+                got = -1; /* a cluster inverse iteration cannot resolve: QL below */
         } else {
-            double *lam = w->lam, *escr = w->escr;
-            memcpy(lam, d + lo, (size_t)bs * sizeof(double));
-            memcpy(escr, e + lo, (size_t)bs * sizeof(double));
-            if (ql_eigenvalues(bs, lam, escr, tol, max_sweeps) != 0) return CFMPC_PROJECT_EQL;
-            int t = 0;
-            for (int i = 0; i < bs; i++) {
-                if ((lam[i] < eps_s) == (mode == MODE_LIFT)) sel[t++] = lam[i];
-            }
-            sort_ascending(t, sel);
-            if (t != ks) return CFMPC_PROJECT_EQL; /* QL and Sturm counts disagree */
+            got = -1; /* many wanted pairs: one QL with vectors is cheaper */
         }
-        double *Zb = Ucols + (size_t)kv * m;
-        memset(Zb, 0, (size_t)ks * m * sizeof(double));
-        if (inverse_iteration(bs, d + lo, e + lo, tnorm * f, ks, sel, Zb + lo, m, w, &rng) != 0)
-            return CFMPC_PROJECT_EINVIT;
+        if (got < 0) {
+            memset(Zb, 0, (size_t)bs * m * sizeof(double));
+            got = block_by_ql(bs, d + lo, e + lo, mode, eps_s, tol, max_sweeps, Zb + lo, m,
+                              sel, w);
+            if (got < 0) return got;
+        }
         /* column weights: sqrt(|l - eps|) in unscaled units */
-        for (int j = 0; j < ks; j++) w->p[kv + j] = sqrt(fabs(sel[j] - eps_s) * inv_f);
-        kv += ks;
+        for (int j = 0; j < got; j++) w->p[kv + j] = sqrt(fabs(sel[j] - eps_s) * inv_f);
+        kv += got;
         lo = hi + 1;
     }
     apply_q(m, B, w->tau, kv, Ucols);

@@ -19,7 +19,6 @@ extern "C" {
 #define CFMPC_PROJECT_EINVAL (-1)    /* n < 0, lda < max(1, n), NULL pointer or eps not finite */
 #define CFMPC_PROJECT_ENONFINITE (-2) /* the lower triangle holds a NaN or an infinity */
 #define CFMPC_PROJECT_EQL (-3)       /* the tridiagonal QL iteration did not converge */
-#define CFMPC_PROJECT_EINVIT (-4)    /* inverse iteration did not converge */
 
 /* Bytes of workspace needed by cfmpc_project_psd for every n <= n_max (0 if n_max < 0).
  * The workspace must be aligned to 8 bytes (any malloc'd or double[] buffer is). */
