@@ -55,6 +55,9 @@ class SolverOptions:
     adaptive_lm, adaptive_lm_mu0, adaptive_lm_mu_min, adaptive_lm_lam, adaptive_lm_obj_scalar:
         adaptive Levenberg-Marquardt (rule above).
     regularization: "PROJECT" (eigenvalue projection of every stage Hessian) or "NO_REGULARIZE".
+    projection: who computes PROJECT: "cfmpc" (the glue's exact projection on the connected
+        blocks of each Hessian, csrc/cfmpc_project.c; the glue then drives the SQP) or
+        "acados" (acados' dense eigen-decomposition of every stage block).
     reg_epsilon: smallest eigenvalue after PROJECT.
     globalization: "fixed_step" or "merit_backtracking" (the adaptive strategies need
         fixed_step).
@@ -97,6 +100,7 @@ class SolverOptions:
     adaptive_lm_lam: float = 5.0
     adaptive_lm_obj_scalar: float = 2.0
     regularization: Literal["PROJECT", "NO_REGULARIZE"] = "PROJECT"
+    projection: Literal["cfmpc", "acados"] = "cfmpc"
     reg_epsilon: float = 1e-4
     globalization: Literal["fixed_step", "merit_backtracking"] = "fixed_step"
     qp_tol_strategy: Literal["ADAPTIVE_CURRENT_RES_JOINT", "FIXED"] = "ADAPTIVE_CURRENT_RES_JOINT"
@@ -190,7 +194,8 @@ class SolverOptions:
             raise ValueError(f"SolverOptions.print_level: must be >= 0, got {self.print_level}")
         if self.globalization != "fixed_step" and self.driven:
             which = ("adaptive_lm" if self.adaptive_lm else "mask_open_bounds"
-                     if self.mask_open_bounds else "qp_tol_strategy")
+                     if self.mask_open_bounds else "projection" if self.cfmpc_projection
+                     else "qp_tol_strategy")
             raise ValueError(
                 f"SolverOptions.{which}: the adaptive strategies run with "
                 "globalization='fixed_step' only"
@@ -199,10 +204,15 @@ class SolverOptions:
     # ------------------------------------------------------------------ helpers
     @property
     def driven(self) -> bool:
-        """True when the glue drives the SQP iteration by iteration (an adaptive strategy or the
-        bound masks are on)."""
+        """True when the glue drives the SQP iteration by iteration (an adaptive strategy, the
+        bound masks or the glue's projection are on)."""
         return (self.adaptive_lm or self.qp_tol_strategy == "ADAPTIVE_CURRENT_RES_JOINT"
-                or self.mask_open_bounds)
+                or self.mask_open_bounds or self.cfmpc_projection)
+
+    @property
+    def cfmpc_projection(self) -> bool:
+        """True when PROJECT is computed by the glue (projection = "cfmpc")."""
+        return self.regularization == "PROJECT" and self.projection == "cfmpc"
 
     def replace(self, **changes: Any) -> SolverOptions:
         """A validated copy with some fields changed (unknown names raise ValueError)."""

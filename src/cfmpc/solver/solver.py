@@ -219,7 +219,8 @@ class Solver:
             "first_qp_warm_start": o.first_qp_warm_start,
             "warm_start_first_qp": int(o.warm_start_first_qp),
             "adaptive_lm": int(o.adaptive_lm),
-            "regularize": int(o.regularization == "PROJECT"),
+            "regularize": (0 if o.regularization != "PROJECT" else 2 if o.cfmpc_projection
+                           else 1),
             "globalization": int(o.globalization == "merit_backtracking"),
             "adaptive_qp_tol": int(o.qp_tol_strategy == "ADAPTIVE_CURRENT_RES_JOINT"),
             "qp_iter_max": o.qp_iter_max,
@@ -432,6 +433,15 @@ class Solver:
                                   f"{self._u_buf.size} finite values, got {u.size}")
             self._send("u", u)
         self._needs_guess = False
+
+    def qp_hessian(self, stage: int) -> np.ndarray:
+        """Stage ``stage``'s QP Hessian block ((nu + nx) square, [u; x] order) as the last QP
+        saw it: Gauss-Newton, plus the Levenberg-Marquardt term, regularized."""
+        st = self.problem.stages[stage]
+        out = np.zeros((st.nu + st.nx, st.nu + st.nx), order="F")
+        if self._lib.cfmpc_qp_hessian(self._h(), int(stage), out.ctypes.data) != 0:
+            raise SolverError(f"problem '{self.problem.name}': no stage {stage}")
+        return out
 
     def reset_duals(self) -> None:
         """Zero the multipliers and slacks (the next QP starts cold from its constraints)."""

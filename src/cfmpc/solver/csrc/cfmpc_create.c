@@ -19,6 +19,7 @@
 
 #include "acados_c/external_function_interface.h"
 #include "cfmpc_glue.h"
+#include "cfmpc_project.h"
 
 void cfmpc_set_err(char *err, int len, const char *fmt, ...)
 {
@@ -496,16 +497,23 @@ cfmpc_solver *cfmpc_solver_create(const char *lib_path, int N, const int *dims, 
     s->fun = calloc((size_t)n1 * FUN_COUNT, sizeof *s->fun);
     s->bnd = calloc((size_t)n1, sizeof *s->bnd);
     size_t scratch = 1;
+    int nux_max = 1;
     for (int i = 0; i < n1; i++) {
         size_t ny = (size_t)DIM(s, ny, i), nux = (size_t)(DIM(s, nu, i) + DIM(s, nx, i));
         size_t ng = (size_t)DIM(s, ng, i);
         if (ny * ny > scratch) scratch = ny * ny;
         if (nux * nux > scratch) scratch = nux * nux;
         if (ng * nux > scratch) scratch = ng * nux;
+        if ((int)nux > nux_max) nux_max = (int)nux;
     }
     s->scratch = calloc(scratch, sizeof(double));
     s->iter_rows = iopt[IO_max_iter] > 0 ? iopt[IO_max_iter] : 1;
     s->iter_stats = calloc((size_t)s->iter_rows * IC_COUNT, sizeof(double));
+    if (iopt[IO_regularize] == 2) {
+        s->proj_work = calloc(1, cfmpc_project_work_size(nux_max) + 8);
+        s->proj_mat = calloc((size_t)nux_max * (size_t)nux_max, sizeof(double));
+        if (!s->proj_work || !s->proj_mat) FAIL("out of memory");
+    }
     if (!s->Ts || !s->fun || !s->bnd || !s->scratch || !s->iter_stats)
         FAIL("out of memory");
     if (copy_index_sets(s, idx) != 0 || alloc_bounds(s) != 0) FAIL("out of memory");
@@ -585,5 +593,7 @@ void cfmpc_solver_destroy(cfmpc_solver *s)
     free(s->Ts);
     free(s->scratch);
     free(s->iter_stats);
+    free(s->proj_work);
+    free(s->proj_mat);
     free(s);
 }

@@ -11,6 +11,7 @@
 #include <string.h>
 
 #include "acados/ocp_qp/ocp_qp_common.h"
+#include "blasfeo_d_aux.h"
 #include "cfmpc_glue.h"
 
 /* Expected total length of a data field (sum over stages), -1 for an unknown field. */
@@ -278,5 +279,19 @@ int cfmpc_get(cfmpc_solver *s, int field, double *out, long n)
         if (len > 0) ocp_nlp_out_get(s->config, s->dims, s->out, i, name, ptr);
         ptr += len;
     }
+    return 0;
+}
+
+/* Copies stage i's QP Hessian block (nu + nx square, column-major, symmetric from its lower
+ * triangle) as the last QP saw it: after the Levenberg-Marquardt term and the
+ * regularization. Returns 0, or -1 for a bad stage or pointer. */
+int cfmpc_qp_hessian(cfmpc_solver *s, int i, double *out)
+{
+    if (!s || !out || i < 0 || i > s->N) return -1;
+    int n = DIM(s, nu, i) + DIM(s, nx, i);
+    ocp_nlp_memory *mem = cfmpc_nlp_mem(s);
+    blasfeo_unpack_dmat(n, n, mem->qp_in->RSQrq + i, 0, 0, out, n);
+    for (int c = 0; c < n; c++)
+        for (int r = 0; r < c; r++) out[r + c * n] = out[c + r * n];
     return 0;
 }

@@ -143,6 +143,8 @@ typedef struct cfmpc_solver {
     double *bnd_w, *bnd_out; /* bnd_out: max over stages of the outputs' total size */
     double *stand_lo, *stand_up; /* scratch: finite stand-ins of one stage */
     bool duals_valid;            /* false after creation, a reset or a failed QP */
+    void *proj_work;             /* workspace of the cfmpc projection (regularize = 2) */
+    double *proj_mat;            /* one stage's Hessian block, column-major */
     char err[CFMPC_ERRLEN];
 } cfmpc_solver;
 

@@ -26,6 +26,7 @@
 
 #include "blasfeo_d_aux.h"
 #include "cfmpc_glue.h"
+#include "cfmpc_project.h"
 
 static double now_s(void)
 {
@@ -101,6 +102,29 @@ static double masked_res_ineq(cfmpc_solver *s, ocp_nlp_memory *mem)
     return r;
 }
 
+/* The paper's projection regularization (PROJECT: every stage's Hessian block gets its
+ * eigenvalues below reg_eps lifted to reg_eps), computed by cfmpc_project_psd on the QP
+ * Hessians after the Levenberg-Marquardt term. Returns the number of eigenvalues lifted, or
+ * a negative value when a block could not be projected (it is left symmetrised). */
+static int project_hessians(cfmpc_solver *s, ocp_nlp_memory *mem)
+{
+    const double eps = s->dopt[DO_reg_eps];
+    int lifted = 0, failed = 0;
+    for (int i = 0; i <= s->N; i++) {
+        int n = DIM(s, nu, i) + DIM(s, nx, i);
+        struct blasfeo_dmat *H = mem->qp_in->RSQrq + i;
+        blasfeo_unpack_dmat(n, n, H, 0, 0, s->proj_mat, n);
+        int k = cfmpc_project_psd(n, s->proj_mat, n, eps, s->proj_work);
+        if (k < 0) {
+            failed = 1;
+            continue;
+        }
+        if (k > 0) blasfeo_pack_dmat(n, n, s->proj_mat, n, H, 0, 0);
+        lifted += k;
+    }
+    return failed ? -1 : lifted;
+}
+
 static int solve_driven(cfmpc_solver *s, double *st)
 {
     ocp_nlp_memory *mem = cfmpc_nlp_mem(s);
@@ -156,6 +180,19 @@ static int solve_driven(cfmpc_solver *s, double *st)
             for (int i = 0; i <= s->N; i++)
                 blasfeo_ddiare(DIM(s, nu, i) + DIM(s, nx, i), lm * s->Ts[i],
                                mem->qp_in->RSQrq + i, 0, 0);
+        }
+        if (io[IO_regularize] == 2) {
+            double t_reg = now_s();
+            int lifted = project_hessians(s, mem);
+            t_reg = now_s() - t_reg; /* counted as solver time, like acados' own PROJECT */
+            st[S_time_reg] += t_reg;
+            st[S_time_tot] += t_reg;
+            row[IC_reg_lifted] = lifted;
+            if (lifted < 0) {
+                status = ACADOS_NAN_DETECTED;
+                break;
+            }
+            st[S_reg_lifted] += lifted;
         }
         if (io[IO_adaptive_qp_tol]) {
             double joint = 0.0;
