@@ -46,7 +46,8 @@ def make(problem, options, cache_dir, params=PARAMS, x0=X0):
         dict(adaptive_lm=False, qp_tol_strategy="FIXED", levenberg_marquardt=1e-3),
         dict(adaptive_lm=False),  # adaptive QP tolerance only
         dict(qp_tol_strategy="FIXED"),  # adaptive LM only
-        dict(adaptive_lm=False, qp_tol_strategy="FIXED", globalization="merit_backtracking"),
+        dict(adaptive_lm=False, qp_tol_strategy="FIXED", globalization="merit_backtracking",
+             projection="acados"),
         dict(qp_warm_start=2, hpipm_mode="ROBUST"),
     ],
     ids=["defaults", "plain", "fixed_lm", "adaptive_qp_tol", "adaptive_lm", "merit", "robust"],

@@ -197,8 +197,9 @@ class SolverOptions:
                      if self.mask_open_bounds else "projection" if self.cfmpc_projection
                      else "qp_tol_strategy")
             raise ValueError(
-                f"SolverOptions.{which}: the adaptive strategies run with "
-                "globalization='fixed_step' only"
+                f"SolverOptions.{which}: runs in the glue-driven SQP, which takes full steps: "
+                "it needs globalization='fixed_step' (or projection='acados', "
+                "qp_tol_strategy='FIXED', adaptive_lm=false for merit_backtracking)"
             )
 
     # ------------------------------------------------------------------ helpers
