@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from cfmpc.solver._native import lib_dir
-from cfmpc.solver.projection import _lib, work_buffer
+from cfmpc.solver.projection import lib, work_buffer
 
 
 def dense_case(n: int, rng: np.random.Generator) -> np.ndarray:
@@ -69,7 +69,7 @@ def main() -> None:
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
 
-    ours = _lib()
+    ours = lib()
     acados = ctypes.CDLL(str(lib_dir() / "libacados.so"))
     acados.acados_project.restype = None
     vp = ctypes.c_void_p

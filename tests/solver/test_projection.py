@@ -10,7 +10,7 @@ import pytest
 from cfmpc.solver._native import lib_dir
 from cfmpc.solver.projection import (
     ProjectionError,
-    _lib,
+    lib,
     project_psd,
     project_psd_inplace,
     work_buffer,
@@ -253,17 +253,17 @@ def test_failure_leaves_the_input_symmetrised() -> None:
 
 
 def test_invalid_arguments_leave_a_untouched() -> None:
-    lib = _lib()
+    native = lib()
     work = work_buffer(4)
     a = np.asfortranarray(np.arange(16.0).reshape(4, 4))
     before = a.copy()
-    assert lib.cfmpc_project_psd(4, a.ctypes.data, 3, EPS, work.ctypes.data) == -1
-    assert lib.cfmpc_project_psd(-1, a.ctypes.data, 4, EPS, work.ctypes.data) == -1
-    assert lib.cfmpc_project_psd(4, a.ctypes.data, 4, float("nan"), work.ctypes.data) == -1
-    assert lib.cfmpc_project_psd(4, None, 4, EPS, work.ctypes.data) == -1
+    assert native.cfmpc_project_psd(4, a.ctypes.data, 3, EPS, work.ctypes.data) == -1
+    assert native.cfmpc_project_psd(-1, a.ctypes.data, 4, EPS, work.ctypes.data) == -1
+    assert native.cfmpc_project_psd(4, a.ctypes.data, 4, float("nan"), work.ctypes.data) == -1
+    assert native.cfmpc_project_psd(4, None, 4, EPS, work.ctypes.data) == -1
     assert np.array_equal(a, before)
-    assert lib.cfmpc_project_work_size(-1) == 0
-    sizes = [lib.cfmpc_project_work_size(n) for n in range(0, 70)]
+    assert native.cfmpc_project_work_size(-1) == 0
+    sizes = [native.cfmpc_project_work_size(n) for n in range(0, 70)]
     assert sizes == sorted(sizes)
 
 
@@ -274,7 +274,7 @@ def test_leading_dimension_larger_than_n() -> None:
     big = np.full((lda, n), 123.0, order="F")
     big[:n, :] = h
     work = work_buffer(n)
-    got = _lib().cfmpc_project_psd(n, big.ctypes.data, lda, EPS, work.ctypes.data)
+    got = lib().cfmpc_project_psd(n, big.ctypes.data, lda, EPS, work.ctypes.data)
     ref, lam = reference(h)
     assert got == int(np.sum(lam < EPS))
     assert np.abs(big[:n] - ref).max() <= TOL * max(1.0, np.abs(h).max())

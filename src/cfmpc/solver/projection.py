@@ -16,7 +16,14 @@ import numpy as np
 from cfmpc.errors import SolverError
 from cfmpc.solver._native import glue
 
-__all__ = ["ProjectionError", "project_psd", "project_psd_inplace", "DEFAULT_SWEEPS"]
+__all__ = [
+    "DEFAULT_SWEEPS",
+    "ProjectionError",
+    "lib",
+    "project_psd",
+    "project_psd_inplace",
+    "work_buffer",
+]
 
 #: QL iterations allowed per eigenvalue by cfmpc_project_psd
 DEFAULT_SWEEPS = 30
@@ -37,12 +44,13 @@ class ProjectionError(SolverError):
 
 
 @lru_cache(maxsize=1)
-def _lib() -> ctypes.CDLL:
-    lib = glue()
-    lib.cfmpc_project_work_size.restype = ctypes.c_size_t
-    lib.cfmpc_project_work_size.argtypes = [ctypes.c_int]
-    lib.cfmpc_project_psd_ex.restype = ctypes.c_int
-    lib.cfmpc_project_psd_ex.argtypes = [
+def lib() -> ctypes.CDLL:
+    """The glue library with the projection's argtypes declared."""
+    so = glue()
+    so.cfmpc_project_work_size.restype = ctypes.c_size_t
+    so.cfmpc_project_work_size.argtypes = [ctypes.c_int]
+    so.cfmpc_project_psd_ex.restype = ctypes.c_int
+    so.cfmpc_project_psd_ex.argtypes = [
         ctypes.c_int,
         ctypes.c_void_p,
         ctypes.c_int,
@@ -50,20 +58,20 @@ def _lib() -> ctypes.CDLL:
         ctypes.c_int,
         ctypes.c_void_p,
     ]
-    lib.cfmpc_project_psd.restype = ctypes.c_int
-    lib.cfmpc_project_psd.argtypes = [
+    so.cfmpc_project_psd.restype = ctypes.c_int
+    so.cfmpc_project_psd.argtypes = [
         ctypes.c_int,
         ctypes.c_void_p,
         ctypes.c_int,
         ctypes.c_double,
         ctypes.c_void_p,
     ]
-    return lib
+    return so
 
 
 def work_buffer(n_max: int) -> np.ndarray:
     """A workspace (8-byte aligned) for every problem size n <= n_max."""
-    size = int(_lib().cfmpc_project_work_size(n_max))
+    size = int(lib().cfmpc_project_work_size(n_max))
     return np.empty((size + 7) // 8, dtype=np.float64)
 
 
@@ -85,10 +93,10 @@ def project_psd_inplace(
     n = A.shape[0]
     if work is None:
         work = work_buffer(n)
-    elif work.nbytes < int(_lib().cfmpc_project_work_size(n)):
+    elif work.nbytes < int(lib().cfmpc_project_work_size(n)):
         raise SolverError(f"project_psd_inplace: workspace too small for n = {n}")
     return int(
-        _lib().cfmpc_project_psd_ex(
+        lib().cfmpc_project_psd_ex(
             n, A.ctypes.data, max(n, 1), float(eps), int(max_sweeps), work.ctypes.data
         )
     )
