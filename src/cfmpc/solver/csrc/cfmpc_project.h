@@ -3,7 +3,8 @@
  * For symmetric A = V diag(l) V^T it computes A' = V diag(max(l, eps)) V^T, i.e. the same
  * result as acados' PROJECT regularization (acados_project), up to round-off, but works on
  * the connected components of A's nonzero pattern, skips components proven to be >= eps I
- * by a Cholesky factorization, and computes only the eigenvectors it needs.
+ * by a Cholesky factorization, and computes only the eigenpairs it needs (those below eps,
+ * or those above when they are fewer).
  *
  * The caller provides the workspace; no call allocates memory or keeps state. */
 #ifndef CFMPC_PROJECT_H
@@ -33,7 +34,9 @@ size_t cfmpc_project_work_size(int n_max);
 int cfmpc_project_psd(int n, double *A, int lda, double eps, void *work);
 
 /* As cfmpc_project_psd, with the QL iteration budget (sweeps per eigenvalue, default 30)
- * given explicitly; max_sweeps = 0 makes every non-trivial component fail (for tests). */
+ * given explicitly. QL only runs for a block of the tridiagonal form that wants more than
+ * 32 eigenpairs or has a cluster inverse iteration cannot resolve; max_sweeps = 0 makes
+ * exactly those calls fail (for tests). */
 int cfmpc_project_psd_ex(int n, double *A, int lda, double eps, int max_sweeps, void *work);
 
 #ifdef __cplusplus
