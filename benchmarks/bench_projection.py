@@ -10,7 +10,7 @@ Cases:
              nonzero pattern splits into one component of c variables (4 eigenvalues below
              eps) plus n - c 1x1 components with tiny or ordinary weights, randomly permuted;
   gn* n/c    the same with all weights log-uniform in 1e-13 .. 1e2 (a stress case: about
-             half of the component's eigenvalues below eps, in one tight cluster).
+             half of the component's eigenvalues below eps, spread over 1e-13 .. 1e-4).
 Also checks that both results agree to 1e-10 relative (max-norm).
 
     .venv/bin/python benchmarks/bench_projection.py [--reps 2000] [--eps 1e-4]
