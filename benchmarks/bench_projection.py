@@ -10,7 +10,7 @@ Cases:
              nonzero pattern splits into one component of c variables (4 eigenvalues below
              eps) plus n - c 1x1 components with tiny or ordinary weights, randomly permuted;
   gn* n/c    the same with all weights log-uniform in 1e-13 .. 1e2 (a stress case: about
-             half of the component's eigenvalues below eps, in one tight cluster).
+             half of the component's eigenvalues below eps, spread over 1e-13 .. 1e-4).
 Also checks that both results agree to 1e-10 relative (max-norm).
 
     .venv/bin/python benchmarks/bench_projection.py [--reps 2000] [--eps 1e-4]
@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from cfmpc.solver._native import lib_dir
-from cfmpc.solver.projection import _lib, work_buffer
+from cfmpc.solver.projection import lib, work_buffer
 
 
 def dense_case(n: int, rng: np.random.Generator) -> np.ndarray:
@@ -69,7 +69,7 @@ def main() -> None:
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
 
-    ours = _lib()
+    ours = lib()
     acados = ctypes.CDLL(str(lib_dir() / "libacados.so"))
     acados.acados_project.restype = None
     vp = ctypes.c_void_p
