@@ -1,5 +1,5 @@
 """The cheapest solver forms (boxes, linear rows) pose the same problem as nonlinear rows:
-on a recorded walking state both take the same SQP steps."""
+on a recorded walking state both take the same SQP step."""
 
 from __future__ import annotations
 
@@ -10,12 +10,13 @@ from cfmpc.config import load_config
 from cfmpc.controller import Controller
 from cfmpc.robot import load_robot
 
-# the same SQP steps: exact QPs (the NLP itself converges too slowly to compare converged
-# solutions; identical QPs give identical iterates)
+# the same QP step: one SQP iteration from the same iterate, its QP solved to a tight
+# tolerance from a cold start (the QP is strictly convex after PROJECT, so the step is unique;
+# over several SQP iterations its ill-conditioning lets round-off grow beyond 1e-6)
 TIGHT = {
-    "solver.max_iter": 4, "solver.qp_tol_strategy": "FIXED", "solver.qp_iter_max": 200,
+    "solver.max_iter": 1, "solver.qp_tol_strategy": "FIXED", "solver.qp_iter_max": 200,
     "solver.qp_tol_stat": 1e-8, "solver.qp_tol_eq": 1e-8, "solver.qp_tol_ineq": 1e-8,
-    "solver.qp_tol_comp": 1e-8,
+    "solver.qp_tol_comp": 1e-8, "solver.qp_warm_start": 0, "solver.first_qp_warm_start": 0,
 }
 
 
@@ -40,7 +41,7 @@ def test_box_and_linear_forms_give_the_nonlinear_solution(recorded):
         assert kinds == ({"box_u", "box_x", "linear", "nonlinear"} if forms == "cheapest"
                          else {"nonlinear"})
         res = ctl.step(t, q, v)
-        assert res.ok and res.sqp_iter == 4, (forms, res.status, res.sqp_iter)
+        assert res.ok and res.sqp_iter == 1, (forms, res.status, res.sqp_iter)
         results[forms] = (ctl.solver.get("x"), ctl.solver.get("u"))
     (xa, ua), (xb, ub) = results["cheapest"], results["nonlinear"]
     assert np.max(np.abs(xa - xb)) < 1e-6

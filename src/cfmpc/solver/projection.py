@@ -2,8 +2,8 @@
 
 ``project_psd(H, eps)`` returns ``V max(L, eps) V^T`` for ``H = V L V^T`` (only the lower
 triangle of ``H`` is read), the same result as acados' PROJECT regularization up to
-round-off. Meant for tests and benchmarks; the solver does not use it yet (acados' own PROJECT
-still regularizes there).
+round-off. The solver calls the same C function from the glue (SolverOptions.projection =
+"cfmpc"); this wrapper is for tests and benchmarks.
 """
 
 from __future__ import annotations
