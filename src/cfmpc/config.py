@@ -468,10 +468,15 @@ class ControllerConfig(_Section):
     damping, or abort the run."""
     max_consecutive_failures: int = 10
     """After this many failed solves in a row the run is declared failed (-)."""
+    velocity_integral_gain: float = 0.5
+    """Integral action on the planar velocity (1/s): the base velocity reference is the command
+    plus this gain times the integral of (command - measured velocity), heading frame; 0 =
+    off. Removes the steady shortfall of the planned speed (ours)."""
 
     def validate(self) -> None:
         """Check a positive rate and failure count."""
         _positive(self.rate_hz, "rate_hz")
+        _nonnegative(self.velocity_integral_gain, "velocity_integral_gain")
         _require(
             self.max_consecutive_failures >= 1,
             "max_consecutive_failures",

@@ -161,6 +161,23 @@ class Controller:
         q1 = integrate_q(q, quat_xyzw_to_matrix(q[3:7]), delay * v)
         return t + delay, q1, v + delay * a
 
+    def _integrate_velocity(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Integral action (controller.velocity_integral_gain): the base velocity reference's
+        offset += gain * period * (command - measured planar velocity), heading frame; the
+        offset stays within 0.1 m/s + 30 % of the command."""
+        gain = self.cfg.controller.velocity_integral_gain
+        if gain <= 0.0:
+            return
+        R = quat_xyzw_to_matrix(q[3:7])
+        vw = R @ v[:3]
+        yaw = math.atan2(R[1, 0], R[0, 0])
+        c, s = math.cos(yaw), math.sin(yaw)
+        meas = np.array([c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1]])
+        cmd = np.array(self.references.sampler.target[:2])
+        off = self.references.velocity_offset + gain * self.cfg.controller.period * (cmd - meas)
+        limit = 0.1 + 0.3 * np.abs(cmd)
+        self.references.velocity_offset = np.clip(off, -limit, limit)
+
     def _fallback_tau(self, t: float, v: np.ndarray) -> np.ndarray:
         policy = self.cfg.controller.fallback
         if policy == "previous_plan" and self._plan is not None:
@@ -181,6 +198,7 @@ class Controller:
         self._delay = 0.0
         self.failures = 0
         self._last_tau = np.zeros(self.robot.nj)
+        self.references.velocity_offset = np.zeros(2)
         self.solver.reset_duals()
 
     def set_command(self, vx: float, vy: float, wz: float) -> None:
@@ -196,6 +214,7 @@ class Controller:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise SolverError("controller: the measured state contains NaN or inf")
         t_meas = t
+        self._integrate_velocity(q, v)
         if self._delay > 0.0 and self._plan is not None:
             t, q, v = self._predict(t, q, v, self._delay)
         lin = self.linearization

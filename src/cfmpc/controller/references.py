@@ -119,6 +119,9 @@ class References:
         self._fz_max = fz_max
         self._q_stand_joints = robot.q_stand[7:].copy()
         self._foot_nominal_xy = np.asarray(foot_nominal_xy, float)
+        #: added to the commanded planar velocity (heading frame, m/s) in the base velocity
+        #: reference (the controller's integral action); 0 = the command
+        self.velocity_offset = np.zeros(2)
         # leg joint columns of v per side (the columns a sole Jacobian depends on)
         t_stand = robot.whole_body_terms(robot.q_stand, np.zeros(robot.nv))
         self._leg_cols = []
@@ -181,9 +184,10 @@ class References:
         pose[:, 3], pose[:, 4], pose[:, 5] = k * ex, k * ey, k * ez
         # velocity: commanded heading-frame (vx, vy) plus the height approach, world -> base
         bv = ref.base_vel
+        ox, oy = self.velocity_offset
         lin_w = np.empty((n, 3))
-        lin_w[:, 0] = bv[:, 0] * c - bv[:, 1] * s
-        lin_w[:, 1] = bv[:, 0] * s + bv[:, 1] * c
+        lin_w[:, 0] = (bv[:, 0] + ox) * c - (bv[:, 1] + oy) * s
+        lin_w[:, 1] = (bv[:, 0] + ox) * s + (bv[:, 1] + oy) * c
         lin_w[:, 2] = bv[:, 2] + z_err * rate
         vel = np.empty((n, 6))
         vel[:, 0:3] = lin_w @ R0
