@@ -28,9 +28,8 @@ class Parts:
 
     def tick(self, t: float, q: np.ndarray, v: np.ndarray):
         """(tick, data) of the tick at t from state (q, v)."""
-        wb = self.lin.wb_params(q, v)
-        srb = self.lin.srb_params(q) if self.models.srb is not None else None
-        tick = self.references.tick(t, q, v, self.lin.jc)
+        wb, srb = self.lin.update(q, v, srb=self.models.srb is not None)
+        tick = self.references.tick(t, q, v, self.lin.jc, self.lin.sole_rot)
         data = self.problem.default_data()
         self.writer.write(data, tick, wb, srb)
         return tick, data

@@ -218,10 +218,9 @@ class Controller:
         if self._delay > 0.0 and self._plan is not None:
             t, q, v = self._predict(t, q, v, self._delay)
         lin = self.linearization
-        wb_par = lin.wb_params(q, v)
-        srb_par = lin.srb_params(q) if self.n_srb else None
+        wb_par, srb_par = lin.update(q, v, srb=self.n_srb > 0)
         t_lin = time.perf_counter()
-        tick = self.references.tick(t, q, v, lin.jc)
+        tick = self.references.tick(t, q, v, lin.jc, lin.sole_rot)
         self.writer.write(self.data, tick, wb_par, srb_par)
         self._x0[self.robot.nv:] = v
         self.solver.set_x0(self._x0)

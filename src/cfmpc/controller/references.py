@@ -219,10 +219,11 @@ class References:
         off = d[:, :, None] * v[:, None, :]  # (rows, 2 feet, xy)
         return nominal + off.reshape(-1, 4)
 
-    def sole_state(self, q0: np.ndarray, v0: np.ndarray | None = None
+    def sole_state(self, q0: np.ndarray, v0: np.ndarray | None = None,
+                   sole_rot: list[np.ndarray] | None = None
                    ) -> tuple[np.ndarray, list[np.ndarray]]:
         """Support surface under each sole, (2, 3), and the sole rotations at q0 (world from
-        sole).
+        sole; given as ``sole_rot`` when known, else computed).
 
         Surface: height (m, in [-_GROUND_HEIGHT, 0]), roll and pitch (rad, +-_GROUND_ANGLE;
         0 unless the sole rests on the floor), read at the configuration of node 1,
@@ -231,9 +232,12 @@ class References:
         measured velocity moves it by node 1) on every stance row of the horizon.
         v0 = None: at q0."""
         model, data = self.robot.pin_model, self._pin_data
-        pin.forwardKinematics(model, data, q0)
-        rots = [pin.updateFramePlacement(model, data, fid).rotation.copy()
-                for fid in self._sole_ids]
+        if sole_rot is None or v0 is None:
+            pin.forwardKinematics(model, data, q0)
+            rots = [pin.updateFramePlacement(model, data, fid).rotation.copy()
+                    for fid in self._sole_ids]
+        if sole_rot is not None:
+            rots = sole_rot
         if v0 is not None:
             R0 = quat_xyzw_to_matrix(q0[3:7])
             q1 = integrate_q(q0, R0, self._dt_wb * np.asarray(v0))
@@ -270,9 +274,11 @@ class References:
         return out[:, 6:]
 
     # ------------------------------------------------------------------ the tick
-    def tick(self, t: float, q0: np.ndarray, v0: np.ndarray, jc: list[np.ndarray]) -> Tick:
+    def tick(self, t: float, q0: np.ndarray, v0: np.ndarray, jc: list[np.ndarray],
+             sole_rot: list[np.ndarray] | None = None) -> Tick:
         """All references of the tick at time t (s) from the state (q0, v0); jc: the LOCAL
-        sole Jacobians at q0 (left, right).
+        sole Jacobians at q0 (left, right); sole_rot: their rotations (world from sole), when
+        known.
 
         Contact kinematics (eqs. 4, 5, 10): a foot standing at t keeps, until it lifts off, the
         height, roll and pitch it has at node 1 (the soft-contact penetration and tilt MuJoCo
@@ -282,7 +288,7 @@ class References:
         rows = self.n_wb + 1
         c = ref.contact
         n1 = c.shape[0]
-        ground, sole_rot = self.sole_state(q0, v0)
+        ground, sole_rot = self.sole_state(q0, v0, sole_rot)
         swing_any = ~c
         first_swing = np.where(swing_any.any(axis=0), np.argmax(swing_any, axis=0), n1)
         held = c[0] & (np.arange(n1)[:, None] < first_swing)  # (n+1, 2)

@@ -154,11 +154,6 @@ class HorizonSampler:
             x, y = vx * tau, vy * tau
         self._base_xy = _frozen(np.stack([x, y], axis=1))
 
-    @property
-    def target(self) -> tuple[float, float, float]:
-        """The commanded (vx, vy, wz) (m/s base frame, rad/s)."""
-        return self._target
-
     @classmethod
     def from_config(cls, cfg: Config, *, standing_height: float | None = None) -> HorizonSampler:
         """Sampler of a :class:`~cfmpc.config.Config`; ``standing_height`` (m) as in __init__."""

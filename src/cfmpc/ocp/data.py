@@ -35,6 +35,8 @@ FLAT_FIELDS = ("p", "yref", "w", "W", "lbu", "ubu", "lbx", "ubx", "lg", "ug", "l
                "zl", "zu", "Zl", "Zu")
 _KIND_OF_FIELD = {f: k for k, pair in KIND_FIELDS.items() for f in pair}
 _SLACK_FIELDS = ("zl", "zu", "Zl", "Zu")
+#: fields whose stage 0 differs from its model's layout (x fixed by x0: no x boxes there)
+_STAGE0_FIELDS = ("lbx", "ubx", *_SLACK_FIELDS)
 
 
 def _field_layout(model: StageModel, field: str) -> Layout:
@@ -100,6 +102,13 @@ class ProblemData:
         self.problem = problem
         self.arrays: dict[str, dict[str, np.ndarray]] = {}
         self.full_w: dict[int, np.ndarray] = {}
+        # fields whose stages all have the model's layout live in one flat buffer (the
+        # solver's layout) with a (n_stages, size) view per phase: no copy when sent
+        self._flat = {f: np.zeros(sum(problem.group(g)[1] * _field_layout(problem.group(g)[2],
+                                                                           f).size
+                                      for g in problem.group_names))
+                      for f in FIELDS if f not in _STAGE0_FIELDS}
+        offset = dict.fromkeys(self._flat, 0)
         for g in problem.group_names:
             _, n, m = problem.group(g)
             lo = {k: m.default_bounds(k) for k in KINDS}
@@ -111,8 +120,16 @@ class ProblemData:
             }
             for k, (f_lo, f_up) in KIND_FIELDS.items():
                 defaults[f_lo], defaults[f_up] = lo[k]
-            self.arrays[g] = {f: np.tile(np.asarray(defaults[f], float), (n, 1))
-                              for f in FIELDS}
+            self.arrays[g] = {}
+            for f in FIELDS:
+                rows = np.tile(np.asarray(defaults[f], float), (n, 1))
+                if f in self._flat:
+                    size = rows.size
+                    view = self._flat[f][offset[f]:offset[f] + size].reshape(rows.shape)
+                    view[:] = rows
+                    offset[f] += size
+                    rows = view
+                self.arrays[g][f] = rows
             if not np.allclose(m.default_weight(), np.diag(defaults["w"])):
                 start = problem.group(g)[0]
                 for k in range(n):
@@ -131,7 +148,17 @@ class ProblemData:
         """An independent copy (same problem)."""
         new = object.__new__(ProblemData)
         new.problem = self.problem
-        new.arrays = {g: {f: a.copy() for f, a in d.items()} for g, d in self.arrays.items()}
+        new._flat = {f: a.copy() for f, a in self._flat.items()}
+        new.arrays = {}
+        for g, d in self.arrays.items():
+            new.arrays[g] = {}
+            for f, a in d.items():
+                if f in new._flat:  # the same view into the copied buffer
+                    off = (a.__array_interface__["data"][0]
+                           - self._flat[f].__array_interface__["data"][0]) // a.itemsize
+                    new.arrays[g][f] = new._flat[f][off:off + a.size].reshape(a.shape)
+                else:
+                    new.arrays[g][f] = a.copy()
         new.full_w = {k: v.copy() for k, v in self.full_w.items()}
         new.x0 = self.x0.copy()
         new._keep0 = self._keep0
@@ -146,10 +173,13 @@ class ProblemData:
 
     # ------------------------------------------------------------------ flat arrays
     def flat(self, field: str) -> np.ndarray:
-        """The concatenated per-stage array of a solver field (module docstring)."""
+        """The concatenated per-stage array of a solver field (module docstring); for the
+        fields that have one, the buffer behind the phase arrays itself (do not resize)."""
         groups = self.problem.group_names
         if field == "W":
             return self._flat_full_w()
+        if field in self._flat:
+            return self._flat[field]
         parts = [self.arrays[g][field] for g in groups]
         if field in ("lbx", "ubx"):
             first = parts[0][1:].ravel()
@@ -158,7 +188,7 @@ class ProblemData:
             first = parts[0]
             return np.concatenate([first[0, self._keep0], first[1:].ravel()]
                                   + [p.ravel() for p in parts[1:]])
-        return np.concatenate([p.ravel() for p in parts])
+        raise AssertionError(field)  # every other field has a flat buffer
 
     def _flat_full_w(self) -> np.ndarray:
         out = []
