@@ -14,8 +14,8 @@ def test_shipped_config_loads(path):
     assert isinstance(load_config(path), Config)
 
 
-def test_fast_differs_from_paper_only_in_regularization():
+def test_fast_differs_from_paper_only_in_the_hpipm_mode():
     paper, fast = to_dict(load_config("paper")), to_dict(load_config("fast"))
-    assert fast["solver"].pop("regularization") == "NO_REGULARIZE"
-    assert paper["solver"].pop("regularization") == "PROJECT"
+    assert fast["solver"].pop("hpipm_mode") == "SPEED_ABS"
+    assert paper["solver"].pop("hpipm_mode") == "BALANCE"
     assert fast == paper

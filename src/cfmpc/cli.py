@@ -329,6 +329,14 @@ def _add_walk(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seed", type=int, help="initial-perturbation seed [sim.seed]")
     p.add_argument("--config", metavar="FILE", help="TOML config (default: configs/paper.toml)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override any config key (dotted, e.g. solver.hpipm_mode=SPEED_ABS; TOML values); "
+        "repeatable, after the flags above (which are its aliases)",
+    )
     p.add_argument("--out", metavar="DIR", help="output directory (default: out/walk-<time>)")
     p.add_argument("--json", metavar="FILE", help="also write the JSON summary here")
     p.add_argument(
@@ -412,7 +420,7 @@ def _fmt(x: object, spec: str) -> str:
 
 def cmd_walk(args: argparse.Namespace) -> int:
     """`cfmpc walk [flags]`: one MuJoCo walking run; exit 0 (completed) / 1 (not) / 2 (usage)."""
-    from cfmpc.config import load_config
+    from cfmpc.config import load_config, parse_overrides
     from cfmpc.progress import Progress
     from cfmpc.robot import load_robot
     from cfmpc.sim import Push, load_controller_factory, run_walk
@@ -424,6 +432,7 @@ def cmd_walk(args: argparse.Namespace) -> int:
     try:
         overrides = {key: flags[dest] for dest, key in WALK_OVERRIDES.items()}
         overrides = {k: v for k, v in overrides.items() if v is not None}
+        overrides.update(parse_overrides(args.set, "--set"))
         cfg = load_config(args.config, overrides, overrides_source="command line")
         pushes = [Push.parse(p) for p in args.push]
         robot = load_robot(cfg.sim.robot)

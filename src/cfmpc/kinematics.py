@@ -601,10 +601,6 @@ class SymbolicKinematics:
         """World rotation of a named Pinocchio frame, 3x3."""
         return self._poses(dq, q0).frame_rotation(self.frame_id(frame))
 
-    def frame_position_body(self, dq: SX, q0: SX, frame: str) -> SX:
-        """Position (m) of a named frame in the base frame, R_base^T (p_frame - p_base), 3x1."""
-        return self._poses(dq, q0).frame_rel(self.frame_id(frame))[1]
-
     def frame_velocity(self, dq: SX, v: SX, q0: SX, frame: str) -> SX:
         """[linear (m/s); angular (rad/s)] world velocity of a named frame (LOCAL_WORLD_ALIGNED)."""
         return self._velocities(dq, v, q0).frame_velocity(self.frame_id(frame))

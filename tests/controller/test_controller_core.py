@@ -46,12 +46,19 @@ def test_failed_solve_falls_back_to_the_previous_plan(robot):
         assert not bad.ok and bad.fallback == "status 4"
         expected = np.clip(plan_u[1][: robot.nj], robot.tau_min, robot.tau_max)
         np.testing.assert_allclose(bad.tau, expected)
-        ctl.step(0.04, q, v)
-        with pytest.raises(SolverError, match="consecutive"):
-            ctl.step(0.05, q, v)
+        again = ctl.step(0.04, q, v)  # the limit is the simulation loop's (tests/sim)
+        assert not again.ok and ctl.failures == 2 and ctl.fallbacks == 2
     finally:
         ctl.solver.solve = real_solve
-    assert ctl.fallbacks == 3
+    assert ctl.step(0.05, q, v).ok and ctl.failures == 0 and ctl.fallbacks == 2
+    ctl.reset(0.0, q, v)
+    assert ctl.failures == 0 and ctl.fallbacks == 0 and ctl._plan is None
+    abort = Controller(robot, cfg.replace_dotted({"controller.fallback": "abort"}))
+    abort.step(0.0, q, v)
+    abort_solve = abort.solver.solve
+    abort.solver.solve = lambda: dataclasses.replace(abort_solve(), status=4)
+    with pytest.raises(SolverError, match="solve failed at t = 0.030"):
+        abort.step(0.03, q, v)
 
 
 def test_walks_two_seconds(robot, tmp_path):

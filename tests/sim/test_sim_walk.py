@@ -60,6 +60,10 @@ def test_walk_bad_flag_value_exits_2(capsys):
     _one_error_line(capsys)
     assert main(["walk", "--push", "1,2,3"]) == 2
     assert "push" in _one_error_line(capsys)
+    assert main(["walk", "--set", "solver.hpipm_mod=SPEED"]) == 2
+    assert "solver.hpipm_mod" in _one_error_line(capsys)
+    assert main(["walk", "--set", "solver.max_iter"]) == 2
+    assert "expected key=value" in _one_error_line(capsys)
 
 
 def test_walk_without_controller_exits_2(monkeypatch, capsys):
@@ -75,7 +79,8 @@ def test_walk_cli_end_to_end_with_stand_in(monkeypatch, tmp_path, capsys):
     fake.make_controller = _stand  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "cfmpc.controller", fake)
     out, js = tmp_path / "out", tmp_path / "summary.json"
-    argv = ["walk", "--duration", "0.2", "--vx", "0.1", "--seed", "3", "--out", str(out)]
+    argv = ["walk", "--duration", "0.2", "--vx", "0.1", "--seed", "3", "--out", str(out),
+            "--set", "target.vy=0.05", "--set", "solver.hpipm_mode=SPEED_ABS"]
     assert main(argv + ["--json", str(js), "--no-plots", "--viewer"]) == 0
     text = capsys.readouterr().out
     assert "outcome: completed" in text and str(out / "log.npz") in text and str(js) in text
@@ -83,6 +88,8 @@ def test_walk_cli_end_to_end_with_stand_in(monkeypatch, tmp_path, capsys):
     log = load_log(out)
     assert log.meta["config"]["sim"]["duration"] == 0.2
     assert log.meta["config"]["target"]["vx"] == 0.1 and log.meta["config"]["sim"]["seed"] == 3
+    assert log.meta["config"]["target"]["vy"] == 0.05
+    assert log.meta["config"]["solver"]["hpipm_mode"] == "SPEED_ABS"
     assert json.loads(js.read_text())["ticks"] == 20
 
 

@@ -55,9 +55,9 @@ class Controller:
     or max-iterations) or returns non-finite values, "previous_plan" plays the previous
     successful plan's input for the current time (its whole-body stage that covers it),
     "hold" repeats the last applied torque, "damping" applies -D_fb v on the joints, "abort"
-    raises SolverError. Each fallback is counted and reported in the tick result; after
-    ``max_consecutive_failures`` in a row the controller raises SolverError (the run stops
-    with its log kept).
+    raises SolverError. Each fallback is counted (``failures`` in a row, ``fallbacks`` in
+    all) and reported in the tick result; the simulation loop stops a run after
+    ``controller.max_consecutive_failures`` in a row (with its log kept).
 
     Warm start: the previous solution, re-expressed around the new q0 (``cfmpc.lie.rechart``,
     batched) without a time shift, is the initial guess of the next solve.
@@ -84,7 +84,6 @@ class Controller:
         self.rate_hz = cfg.controller.rate_hz
         self.n_wb, self.n_srb = self.models.n_wb, self.models.n_srb
         self._sole_body = self.kin.function(["sole_position_body"], name="sole_body")
-        self.fallbacks = 0
         nv, nj = robot.nv, robot.nj
         # where each stage's base position / rotation and joint coordinates sit in the
         # concatenated x (WB layout: [dq_base, dq_joints, v]; SRB: [dq_base, v_base, p_l, p_r])
@@ -188,15 +187,16 @@ class Controller:
 
     # ------------------------------------------------------------------ interface
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
-        """Forget the previous plan, the failure count and the delay estimate; the next solve
-        starts from a standing guess at (q, v) with the solver's duals reset."""
+        """Forget the previous plan, the failure and fallback counts, the integral action and
+        the delay estimate; the next solve starts from a standing guess at (q, v) with the
+        solver's duals reset."""
         self._plan: tuple[float, np.ndarray, list[np.ndarray], list[np.ndarray]] | None = None
         self._plan_x = self._plan_u = np.zeros(0)
         self._plan_R = np.eye(3)
         self._solved = False
         self._step_ema: float | None = None
         self._delay = 0.0
-        self.failures = 0
+        self.failures = self.fallbacks = 0
         self._last_tau = np.zeros(self.robot.nj)
         self.references.velocity_offset = np.zeros(2)
         self.solver.reset_duals()
@@ -255,9 +255,6 @@ class Controller:
                 fallback = f"status {res.status}" if res.status not in (0, 2) else "non-finite"
             if self.cfg.controller.fallback == "abort":
                 raise SolverError(f"controller: solve failed at t = {t:.3f} s ({fallback})")
-            if self.failures > self.cfg.controller.max_consecutive_failures:
-                raise SolverError(
-                    f"controller: {self.failures} consecutive failed solves (last: {fallback})")
             tau = self._fallback_tau(t_meas, v)
         tau = np.clip(tau, self.robot.tau_min, self.robot.tau_max)
         self._last_tau = tau

@@ -155,10 +155,6 @@ class Layout:
         """This layout followed by ``other`` (block names must stay unique)."""
         return Layout(list(self.items()) + list(other.items()), name=name or self._name)
 
-    def prefixed(self, prefix: str, *, name: str | None = None) -> Layout:
-        """Same sizes with every block name prefixed by ``prefix``."""
-        return Layout([(prefix + n, s) for n, s in self.items()], name=name or self._name)
-
     # ------------------------------------------------------------------ symbolic / numeric
     def sym(self, prefix: str | None = None, kind: type = ca.SX) -> Any:
         """A symbolic column vector of this size (``kind`` = casadi.SX or casadi.MX)."""
@@ -212,7 +208,3 @@ class Layout:
                     f"got {arr.size}"
                 )
         return out
-
-    def zeros(self) -> np.ndarray:
-        """A zero vector of this size."""
-        return np.zeros(self.size)

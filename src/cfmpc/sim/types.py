@@ -9,7 +9,7 @@ imports numpy only, so controllers can import :class:`TickResult` cheaply.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -28,7 +28,6 @@ __all__ = [
     "LiveInput",
     "Push",
     "SimError",
-    "pushes_from",
 ]
 
 
@@ -186,7 +185,3 @@ class Push:
         """Plain dict (JSON): start (s), duration (s), force (N)."""
         return {"start": self.start, "duration": self.duration, "force": list(self.force)}
 
-
-def pushes_from(items: Sequence[Push | str] | None) -> tuple[Push, ...]:
-    """Pushes from Push objects or ``"start,duration,fx,fy,fz"`` strings."""
-    return tuple(p if isinstance(p, Push) else Push.parse(p) for p in items or ())
