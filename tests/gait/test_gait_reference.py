@@ -13,6 +13,10 @@ PAPER_OFFSETS = [0.0, 0.02, 0.04, 0.06, 0.08, 0.10, 0.2, 0.3, 0.4, 0.5, 0.6]
 STAND = 0.72  # standing base height used when target.base_height is None (m)
 
 
+def _sampler(cfg, **kw):
+    return HorizonSampler.from_config(cfg.gait, cfg.horizon, cfg.target, **kw)
+
+
 @pytest.fixture(scope="module")
 def cfg() -> Config:
     return Config()
@@ -20,7 +24,7 @@ def cfg() -> Config:
 
 @pytest.fixture(scope="module")
 def sampler(cfg: Config) -> HorizonSampler:
-    return HorizonSampler.from_config(cfg, standing_height=STAND)
+    return _sampler(cfg, standing_height=STAND)
 
 
 def test_paper_node_times_and_kinds(sampler: HorizonSampler) -> None:
@@ -88,10 +92,10 @@ def test_base_references(cfg: Config, sampler: HorizonSampler) -> None:
     np.testing.assert_array_equal(ref.base_height, np.full(11, STAND))
     np.testing.assert_allclose(ref.base_xy[:, 0], 0.3 * np.array(PAPER_OFFSETS))
     assert not ref.base_vel.flags.writeable and not ref.kind.flags.writeable
-    own = HorizonSampler.from_config(cfg.replace_dotted({"target.base_height": 0.65}))
+    own = _sampler(cfg.replace_dotted({"target.base_height": 0.65}))
     np.testing.assert_array_equal(own.sample(0.0).base_height, np.full(11, 0.65))
     with pytest.raises(ConfigError, match="target.base_height"):
-        HorizonSampler.from_config(cfg)
+        _sampler(cfg)
 
 
 def test_turning_base_references(cfg: Config) -> None:
@@ -117,15 +121,11 @@ def test_turning_base_references(cfg: Config) -> None:
 
 
 def test_whole_body_only_and_standing(cfg: Config) -> None:
-    wb = HorizonSampler.from_config(
-        cfg.replace_dotted({"horizon.alpha": 1.0}), standing_height=STAND
-    )
+    wb = _sampler(cfg.replace_dotted({"horizon.alpha": 1.0}), standing_height=STAND)
     ref = wb.sample(0.0)
     assert ref.kind.tolist() == [NodeKind.WB] * 10 + [NodeKind.TRANSITION]
     np.testing.assert_allclose(ref.t, 0.02 * np.arange(11), atol=1e-15)
-    stand = HorizonSampler.from_config(
-        cfg.replace_dotted({"gait.kind": "stand"}), standing_height=STAND
-    )
+    stand = _sampler(cfg.replace_dotted({"gait.kind": "stand"}), standing_height=STAND)
     ref = stand.sample(3.0)
     assert ref.contact.all() and not ref.approach.any() and not ref.foot_height.any()
 
@@ -133,7 +133,7 @@ def test_whole_body_only_and_standing(cfg: Config) -> None:
 def test_alpha_sweep_node_counts(cfg: Config) -> None:
     for k in range(1, 11):
         c = cfg.replace_dotted({"horizon.alpha": k / 10})
-        ref = HorizonSampler.from_config(c, standing_height=STAND).sample(0.0)
+        ref = _sampler(c, standing_height=STAND).sample(0.0)
         assert ref.t.shape == (11,)
         assert (ref.kind == NodeKind.WB).sum() == k
         assert ref.t[-1] == pytest.approx(k * 0.02 + (10 - k) * 0.1)

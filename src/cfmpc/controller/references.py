@@ -105,7 +105,8 @@ class References:
                  foot_nominal_xy: np.ndarray) -> None:
         self.robot = robot
         standing = float(robot.q_stand[2])
-        self.sampler = HorizonSampler.from_config(cfg, standing_height=standing)
+        self.sampler = HorizonSampler.from_config(cfg.gait, cfg.horizon, cfg.target,
+                                                  standing_height=standing)
         self._pin_data = robot.pin_model.createData()
         self._sole_ids = [robot.sole_frame_ids[s] for s in SIDES]
         self.n_wb = n_wb

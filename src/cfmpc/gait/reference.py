@@ -28,8 +28,8 @@ import enum
 
 import numpy as np
 
-from cfmpc.config import Config, GaitConfig, HorizonConfig, TargetConfig
 from cfmpc.errors import ConfigError
+from cfmpc.gait.config import GaitConfig, HorizonConfig, TargetConfig
 from cfmpc.gait.schedule import EVENT_TOL, ContactSchedule
 from cfmpc.gait.swing import swing_arc
 
@@ -155,13 +155,14 @@ class HorizonSampler:
         self._base_xy = _frozen(np.stack([x, y], axis=1))
 
     @classmethod
-    def from_config(cls, cfg: Config, *, standing_height: float | None = None) -> HorizonSampler:
-        """Sampler of a :class:`~cfmpc.config.Config`; ``standing_height`` (m) as in __init__."""
-        gait: GaitConfig = cfg.gait
+    def from_config(cls, gait: GaitConfig, horizon: HorizonConfig, target: TargetConfig, *,
+                    standing_height: float | None = None) -> HorizonSampler:
+        """Sampler of the gait layer's config sections; ``standing_height`` (m) as in
+        __init__."""
         return cls(
             ContactSchedule.from_config(gait),
-            cfg.horizon,
-            cfg.target,
+            horizon,
+            target,
             swing_height=gait.swing_height,
             approach_steps=gait.approach_steps,
             standing_height=standing_height,

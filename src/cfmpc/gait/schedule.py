@@ -26,7 +26,7 @@ from typing import Literal
 
 import numpy as np
 
-from cfmpc.config import GaitConfig
+from cfmpc.gait.config import GaitConfig
 
 __all__ = ["LEFT", "RIGHT", "EVENT_TOL", "ContactSchedule", "ScheduleState"]
 
@@ -94,7 +94,7 @@ class ContactSchedule:
 
     @classmethod
     def from_config(cls, gait: GaitConfig) -> ContactSchedule:
-        """The schedule of a :class:`~cfmpc.config.GaitConfig`."""
+        """The schedule of a :class:`~cfmpc.gait.config.GaitConfig`."""
         return cls(
             gait.stance_time,
             gait.double_support_time,

@@ -23,14 +23,15 @@ bias term: a0 = -M^-1 (n + D v0).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
 
-from cfmpc.config import Config
 from cfmpc.errors import ConfigError
+from cfmpc.gait.config import HorizonConfig
 from cfmpc.kinematics import SymbolicKinematics, quat_matrix_sx
+from cfmpc.ocp.config import ConstraintsConfig, CostConfig
 from cfmpc.ocp.layout import Layout
 from cfmpc.ocp.model import SlackSpec, StageModel
 from cfmpc.ocp.problem import Phase, Problem
@@ -58,6 +59,20 @@ __all__ = [
 ]
 
 SIDES = ("left", "right")
+
+
+class Config(Protocol):
+    """The sections the cascade is built from (the run's :class:`cfmpc.config.Config` has
+    them)."""
+
+    @property
+    def horizon(self) -> HorizonConfig: ...
+
+    @property
+    def cost(self) -> CostConfig: ...
+
+    @property
+    def constraints(self) -> ConstraintsConfig: ...
 
 
 @dataclass(frozen=True)

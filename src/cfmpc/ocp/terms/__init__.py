@@ -2,7 +2,7 @@
 
 ``WB_COSTS`` / ``WB_CONSTRAINTS`` (whole-body phase, eq. 6 and Sec. II-A) and ``SRB_COSTS`` /
 ``SRB_CONSTRAINTS`` (single-rigid-body phase, eqs. 9-13). The config's cost tables
-(:mod:`cfmpc.config`), the stage models (:mod:`cfmpc.ocp.cascade`) and the controller's
+(:mod:`cfmpc.ocp.config`), the stage models (:mod:`cfmpc.ocp.cascade`) and the controller's
 per-tick writing are derived from them.
 """
 
