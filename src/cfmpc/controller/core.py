@@ -32,11 +32,11 @@ from cfmpc.controller.params import Linearization
 from cfmpc.controller.references import References, integrate_q
 from cfmpc.controller.writer import TermWriter
 from cfmpc.errors import SolverError
+from cfmpc.interfaces import TickResult
 from cfmpc.kinematics import SymbolicKinematics
 from cfmpc.lie import quat_xyzw_to_matrix, rechart_rotations
 from cfmpc.ocp.cascade import build_models, build_problem
 from cfmpc.robot import Robot
-from cfmpc.sim.types import TickResult
 from cfmpc.solver import Solver
 from cfmpc.solver.solver import Timing
 

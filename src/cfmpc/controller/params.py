@@ -33,6 +33,7 @@ class Linearization:
         self._rhs[:, : robot.B.shape[1]] = robot.B
         self.jc: list[np.ndarray] = []
         self.sole_rot: list[np.ndarray] = []
+        self._ws = robot.dynamics_data()  # for the occasional terms outside update()
 
     def update(self, q0: np.ndarray, v0: np.ndarray, srb: bool = True
                ) -> tuple[np.ndarray, np.ndarray | None]:
@@ -67,7 +68,7 @@ class Linearization:
 
     def srb_params(self, q0: np.ndarray) -> np.ndarray:
         """p of the SRB and terminal nodes: q0, mass (kg), I(q0)^-1, p_c(q0) (m)."""
-        t = self.robot.srb_terms(q0)
+        t = self.robot.srb_terms(q0, self._ws)
         inv = np.linalg.inv(t.inertia_com_base)
         return np.concatenate([q0, [t.mass], inv.ravel(order="F"), t.com_base])
 
@@ -76,7 +77,7 @@ class Linearization:
         """a of eq. (3) at (q0, v0) for joint torques tau (N m) and the 12 contact wrenches
         (left, right; sole frames; N, N m) (m/s^2, rad/s^2)."""
         r = self.robot
-        t = r.whole_body_terms(q0, v0)
+        t = r.whole_body_terms(q0, v0, data=self._ws)
         rhs = (t.B @ tau + t.J_contact["left"].T @ wrench[:6]
                + t.J_contact["right"].T @ wrench[6:] - t.n - r.damping * v0)
         return np.linalg.solve(t.M, rhs)

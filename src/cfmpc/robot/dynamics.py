@@ -24,7 +24,7 @@ from cfmpc.robot.conventions import StateError
 if TYPE_CHECKING:
     from cfmpc.robot.model import Robot
 
-__all__ = ["WholeBodyTerms", "SrbTerms", "whole_body_terms", "srb_terms"]
+__all__ = ["DynamicsData", "WholeBodyTerms", "SrbTerms", "whole_body_terms", "srb_terms"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,47 +83,59 @@ def _check_q(robot: Robot, q0: ArrayLike, func: str) -> NDArray[np.float64]:
     return q
 
 
+class DynamicsData:
+    """A caller's workspace for :func:`whole_body_terms` / :func:`srb_terms` (Pinocchio's Model /
+    Data split): the Robot is an immutable model; each user that evaluates it repeatedly (a
+    controller, a thread) owns one of these."""
+
+    __slots__ = ("pin_data", "lower")
+
+    def __init__(self, robot: Robot) -> None:
+        self.pin_data = robot.pin_model.createData()
+        self.lower = np.tri(robot.nv, k=-1, dtype=bool)  # strictly lower triangle of nv x nv
+
+
 def whole_body_terms(
-    robot: Robot, q0: ArrayLike, v0: ArrayLike, frame: str | pin.ReferenceFrame = "local"
+    robot: Robot, q0: ArrayLike, v0: ArrayLike, frame: str | pin.ReferenceFrame = "local",
+    data: DynamicsData | None = None,
 ) -> WholeBodyTerms:
     """M(q0) (crba with armature, full symmetric), n(q0, v0) (nle), B, 6D sole Jacobians.
 
-    `frame`: "local" (sole frame; default) or "local_world_aligned". Reuses the robot's one
-    `pinocchio.Data`; allocates only the outputs. Measured on the 22 kg bundled 12-joint robot
-    (pin 4.1, one core of the 2-core dev machine, called from Python): 13 us per call, of which
-    crba 1.5 us, nle 1.8 us, joint Jacobians 0.7 us, two frame Jacobians 0.7 us; the rest is
-    Python overhead.
+    `frame`: "local" (sole frame; default) or "local_world_aligned". `data`: the caller's
+    workspace (a new one per call when None); only the outputs are allocated.
     """
     q = _check_q(robot, q0, "whole_body_terms")
     v = _check_state(robot, v0, robot.nv, "whole_body_terms", "v0")
     rf = _FRAMES.get(frame) if isinstance(frame, str) else frame
     if rf not in _FRAME_NAMES:
         raise StateError(f"whole_body_terms: frame: expected one of {list(_FRAMES)}, got {frame!r}")
-    model, data = robot.pin_model, robot._data
-    pin.crba(model, data, q)
-    mass_matrix = data.M.copy()  # crba fills the upper triangle; the lower one holds junk
-    np.copyto(mass_matrix, data.M.T, where=robot._lower)
-    n = pin.nonLinearEffects(model, data, q, v).copy()
-    pin.computeJointJacobians(model, data, q)
-    jac = {s: pin.getFrameJacobian(model, data, robot.sole_frame_ids[s], rf) for s in robot.sides}
+    ws = data if data is not None else DynamicsData(robot)
+    model, data_ = robot.pin_model, ws.pin_data
+    pin.crba(model, data_, q)
+    mass_matrix = data_.M.copy()  # crba fills the upper triangle; the lower one holds junk
+    np.copyto(mass_matrix, data_.M.T, where=ws.lower)
+    n = pin.nonLinearEffects(model, data_, q, v).copy()
+    pin.computeJointJacobians(model, data_, q)
+    jac = {s: pin.getFrameJacobian(model, data_, robot.sole_frame_ids[s], rf) for s in robot.sides}
     return WholeBodyTerms(
         M=mass_matrix, n=n, B=robot.B, J_contact=MappingProxyType(jac), frame=_FRAME_NAMES[rf]
     )
 
 
-def srb_terms(robot: Robot, q0: ArrayLike) -> SrbTerms:
+def srb_terms(robot: Robot, q0: ArrayLike, data: DynamicsData | None = None) -> SrbTerms:
     """Total mass, CoM and composite inertia about the CoM in the base frame, R^T g.
 
     Read from the composite rigid-body inertia of the free-flyer subtree (`data.Ycrb[1]` after
-    crba, LOCAL convention), which Pinocchio expresses in the base frame. Reuses the robot's
-    `pinocchio.Data`. Measured on that robot as above: 9 us per call (crba 1.5 us).
+    crba, LOCAL convention), which Pinocchio expresses in the base frame. `data`: the caller's
+    workspace (a new one per call when None).
     """
     q = _check_q(robot, q0, "srb_terms")
-    model, data = robot.pin_model, robot._data
-    pin.crba(model, data, q)
-    y = data.Ycrb[1]
+    ws = data if data is not None else DynamicsData(robot)
+    model, data_ = robot.pin_model, ws.pin_data
+    pin.crba(model, data_, q)
+    y = data_.Ycrb[1]
     x, yq, z, w = q[3:7].tolist()
-    gx, gy, gz = robot._gravity_list
+    gx, gy, gz = (float(g) for g in robot.gravity)
     # R^T g, R = world from base for the unit quaternion (x, y, z, w), written out
     r00, r11, r22 = 1 - 2 * (yq * yq + z * z), 1 - 2 * (x * x + z * z), 1 - 2 * (x * x + yq * yq)
     r01, r10 = 2 * (x * yq - w * z), 2 * (x * yq + w * z)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -60,8 +60,8 @@ class Robot:
     """A loaded robot. Vectors indexed by joint have length nj in `joint_names` order.
 
     Pinocchio conventions throughout (q: nq = 7 + nj, v: nv = 6 + nj); see
-    `cfmpc.robot.conventions` for MuJoCo. `mj_model` includes the floor. The cached
-    `pinocchio.Data` makes `whole_body_terms` / `srb_terms` not thread-safe.
+    `cfmpc.robot.conventions` for MuJoCo. `mj_model` includes the floor. Immutable: the
+    evaluations take the caller's workspace (:meth:`dynamics_data`; a new one when omitted).
     """
 
     desc: RobotDescription
@@ -103,9 +103,6 @@ class Robot:
     mj_sole_site_ids: Mapping[str, int]
     mj_corner_site_ids: Mapping[str, tuple[int, ...]]
     mj_stand_key_id: int
-    _data: pin.Data = field(repr=False)
-    _lower: NDArray[np.bool_] = field(repr=False)  # strictly lower triangle of nv x nv
-    _gravity_list: tuple[float, float, float] = field(repr=False)
 
     @property
     def name(self) -> str:
@@ -113,14 +110,19 @@ class Robot:
         return self.desc.name
 
     def whole_body_terms(
-        self, q0: ArrayLike, v0: ArrayLike, frame: str | pin.ReferenceFrame = "local"
+        self, q0: ArrayLike, v0: ArrayLike, frame: str | pin.ReferenceFrame = "local",
+        data: _dyn.DynamicsData | None = None,
     ) -> _dyn.WholeBodyTerms:
         """M, n, B and sole Jacobians at (q0, v0); see `cfmpc.robot.dynamics.whole_body_terms`."""
-        return _dyn.whole_body_terms(self, q0, v0, frame)
+        return _dyn.whole_body_terms(self, q0, v0, frame, data)
 
-    def srb_terms(self, q0: ArrayLike) -> _dyn.SrbTerms:
+    def srb_terms(self, q0: ArrayLike, data: _dyn.DynamicsData | None = None) -> _dyn.SrbTerms:
         """Mass, CoM, composite inertia, gravity in the base frame; see `dynamics.srb_terms`."""
-        return _dyn.srb_terms(self, q0)
+        return _dyn.srb_terms(self, q0, data)
+
+    def dynamics_data(self) -> _dyn.DynamicsData:
+        """A new workspace for repeated :meth:`whole_body_terms` / :meth:`srb_terms` calls."""
+        return _dyn.DynamicsData(self)
 
     def make_mj_spec(self) -> mujoco.MjSpec:
         """A fresh MjSpec of robot.xml with the floor and light added (to extend, then compile)."""
@@ -567,7 +569,4 @@ def load_robot(name_or_path: str | Path) -> Robot:
         mj_sole_site_ids=_freeze_map(ids["sole"]),
         mj_corner_site_ids=_freeze_map(ids["corners"]),
         mj_stand_key_id=kid,
-        _data=model.createData(),
-        _lower=np.tri(model.nv, k=-1, dtype=bool),
-        _gravity_list=tuple(float(g) for g in model.gravity.linear),
     )

@@ -40,6 +40,7 @@ class StandController:
         self.q_ref = np.array(robot.q_stand[7:] if q_ref is None else q_ref, dtype=float)
         self.gravity_compensation = gravity_compensation
         self._v0 = np.zeros(robot.nv)
+        self._ws = robot.dynamics_data()
 
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Nothing to prepare (t in s)."""
@@ -47,7 +48,7 @@ class StandController:
     def feedforward(self, q: np.ndarray) -> NDArray[np.float64]:
         """Gravity-compensating joint torques at q (N m), both feet sharing the load."""
         r = self.robot
-        wb = r.whole_body_terms(q, self._v0)
+        wb = r.whole_body_terms(q, self._v0, data=self._ws)
         jt = np.hstack([wb.J_contact[s].T for s in r.sides])  # nv x 12
         w = np.linalg.lstsq(jt[:6], wb.n[:6], rcond=None)[0]
         return wb.n[6:] - jt[6:] @ w

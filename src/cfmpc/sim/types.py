@@ -1,22 +1,22 @@
 """Types shared by the simulation loop and the controllers it runs.
 
 A controller is anything with ``reset(t, q, v)`` and ``step(t, q, v) -> TickResult``
-(:class:`ControllerLike`); states are in Pinocchio's conventions (q: nq = 7 + nj with the base
-quaternion [x, y, z, w], v: nv = 6 + nj with the base twist in the base frame). This module
-imports numpy only, so controllers can import :class:`TickResult` cheaply.
+(:class:`ControllerLike`, :class:`TickResult`: defined in the bottom layer,
+:mod:`cfmpc.interfaces`, and re-exported here); states are in Pinocchio's conventions.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from cfmpc.errors import CfmpcError
+from cfmpc.interfaces import ControllerLike, TickResult
 
 __all__ = [
     "TickResult",
@@ -33,53 +33,6 @@ __all__ = [
 
 class SimError(CfmpcError):
     """A simulation input (push, controller output, initial state) is malformed."""
-
-
-def _both_down() -> NDArray[np.bool_]:
-    return np.ones(2, dtype=bool)
-
-
-@dataclass
-class TickResult:
-    """What a controller returns for one tick.
-
-    tau: joint torques (nj,), joint order of the robot (N m); ok: False when a fallback
-    produced tau; status: solver status code (-); sqp_iter: SQP iterations run (-);
-    cost: NLP cost (-); solve_s: wall time of the whole step (s); timing: named parts of
-    solve_s (s); fallback: reason when a fallback was used, else None; predicted: predicted
-    trajectories, e.g. "x_wb" (n_wb + 1, 36), "x_srb" (n_srb + 1, 18), "u_wb", "u_srb" (any
-    arrays; all are logged); contact_plan: planned contact now, (2,) bool (left, right);
-    stats: solver statistics of fixed shape (e.g. "qp_iter": HPIPM iterations of each SQP
-    iteration, NaN where none ran), logged.
-    """
-
-    tau: NDArray[np.float64]
-    ok: bool = True
-    status: int = 0
-    sqp_iter: int = 0
-    cost: float = math.nan
-    solve_s: float = math.nan
-    timing: dict[str, float] = field(default_factory=dict)
-    fallback: str | None = None
-    predicted: dict[str, NDArray[np.float64]] = field(default_factory=dict)
-    contact_plan: NDArray[np.bool_] = field(default_factory=_both_down)
-    stats: dict[str, NDArray[np.float64]] = field(default_factory=dict)
-
-
-@runtime_checkable
-class ControllerLike(Protocol):
-    """A torque controller: reset once, then one ``step`` per control tick.
-
-    t: simulated time (s); q (nq,), v (nv,): measured Pinocchio state (m, rad, m/s, rad/s).
-    """
-
-    def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
-        """Prepare for a run starting at time t (s) in state (q, v)."""
-        ...
-
-    def step(self, t: float, q: np.ndarray, v: np.ndarray) -> TickResult:
-        """Compute the torques for the tick starting at time t (s)."""
-        ...
 
 
 class TickCallback(Protocol):
