@@ -63,8 +63,8 @@ def test_failed_solve_falls_back_to_the_previous_plan(robot):
 
 def test_walks_two_seconds(robot, tmp_path):
     """Closed loop in MuJoCo with the paper's settings: stays up and moves forward."""
-    from cfmpc.experiments.metrics import summarize
     from cfmpc.sim.loop import simulate
+    from cfmpc.sim.metrics import summarize
 
     cfg = load_config().replace_dotted({"sim.duration": 2.0})
     log = simulate(robot, Controller(robot, cfg), cfg, out_dir=tmp_path)

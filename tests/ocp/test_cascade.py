@@ -136,8 +136,8 @@ def test_default_walk_meets_the_issue_4_acceptance(tmp_path):
     every tick, only the feet touch the floor (else the loop reports a fall), speed within
     0.05 m/s over the last 3 s."""
     from cfmpc.controller import Controller
-    from cfmpc.experiments.metrics import summarize
     from cfmpc.sim.loop import simulate
+    from cfmpc.sim.metrics import summarize
 
     robot = load_robot("heron")
     cfg = load_config()

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from cfmpc.config import load_config
-from cfmpc.experiments.metrics import summarize
 from cfmpc.robot import load_robot
 from cfmpc.sim import load_controller_factory
 from cfmpc.sim.loop import simulate
+from cfmpc.sim.metrics import summarize
 
 
 @pytest.mark.slow

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from cfmpc.experiments.metrics import summarize
-from cfmpc.experiments.walk_plots import PLOTS, plot_run
 from cfmpc.sim.log import RunLog
+from cfmpc.sim.metrics import summarize
+from cfmpc.sim.plots import PLOTS, plot_run
 
 REQUIRED = {
     "fell", "duration_s", "distance_m", "mean_speed_mps", "velocity_rmse_mps", "height_rmse_m",

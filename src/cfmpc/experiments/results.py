@@ -185,7 +185,7 @@ def _number(value: Any) -> float | None:
 
 
 def summary_columns(summary: Mapping[str, Any]) -> dict[str, Any]:
-    """Columns of a walk summary (:func:`cfmpc.experiments.metrics.summarize` keys).
+    """Columns of a walk summary (:func:`cfmpc.sim.metrics.summarize` keys).
 
     ``solve_ms`` is a mapping with ``mean`` / ``median`` / ``p95`` / ``max`` (ms); missing
     entries become ``None``. Non-finite numbers become ``None``.

@@ -121,7 +121,7 @@ DEFAULT_INIT_V_STD = 0.02
 #: Name of the results file inside a sweep's output directory.
 RESULTS_FILE = "results.csv"
 
-#: ``walk_fn(cfg) -> summary`` (the keys of :func:`cfmpc.experiments.metrics.summarize`).
+#: ``walk_fn(cfg) -> summary`` (the keys of :func:`cfmpc.sim.metrics.summarize`).
 WalkFn = Callable[[Config], Mapping[str, Any]]
 #: ``prebuild(cfg)``: build (and cache) the compiled problem of ``cfg``; the result is dropped.
 PrebuildFn = Callable[[Config], object]

@@ -4,7 +4,7 @@
 ``cfmpc.controller.make_controller(robot, cfg)`` (imported lazily), unless a
 ``controller_factory`` is passed (tests, baselines). Files written in ``out_dir``:
 ``log.npz`` + ``meta.json`` (:mod:`cfmpc.sim.log`), ``summary.json``
-(:func:`cfmpc.experiments.metrics.summarize`) and ``plots/*.png``.
+(:func:`cfmpc.sim.metrics.summarize`) and ``plots/*.png``.
 """
 
 from __future__ import annotations
@@ -91,7 +91,7 @@ def run_walk(
     :func:`load_controller_factory`; callbacks, observers, live: as in
     :class:`~cfmpc.sim.loop.Simulation`. The log is saved even if the run stops on an error.
     """
-    from cfmpc.experiments.metrics import summarize
+    from cfmpc.sim.metrics import summarize
 
     out = Path(out_dir) if out_dir is not None else default_out_dir()
     factory = controller_factory if controller_factory is not None else load_controller_factory()
@@ -118,7 +118,7 @@ def run_walk(
         jp.write_text(text)
     plot_paths: list[Path] = []
     if plots:
-        from cfmpc.experiments.walk_plots import plot_run
+        from cfmpc.sim.plots import plot_run
 
         plot_paths = plot_run(log, out / "plots")
     return WalkResult(

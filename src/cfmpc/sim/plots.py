@@ -15,7 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from cfmpc.experiments.metrics import heading_velocity
+from cfmpc.sim.metrics import heading_velocity
 
 if TYPE_CHECKING:
     from cfmpc.sim.log import RunLog
