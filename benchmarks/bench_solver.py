@@ -13,7 +13,7 @@ warm started by shift()) after --warmup solves, and prints median / p99 of ms pe
 iteration and the split (linearisation, QP, regularisation, acados total, glue beyond acados,
 Python beyond the glue).
 
-    /work/venv/bin/python benchmarks/bench_solver.py [--solves 300] [--max-iter 3] [--cone]
+    python benchmarks/bench_solver.py [--solves 300] [--max-iter 3] [--cone]
 """
 
 from __future__ import annotations
@@ -219,10 +219,8 @@ def padded(m: StageModel, nx: int = 2 * NV, nu: int = NU_WB) -> StageModel:
         pm.add_cost("pad_x", px, weight=1e-3)
     if eu:
         pm.add_cost("pad_u", pu, weight=1e-3)
-    for c in m.constraints:
+    for c in m.constraints:  # boxes stay boxes: their elements keep their indices
         pm.add_constraint(c.name, c.expr, c.lower, c.upper, c.slack)
-    for b in m.bounds:
-        pm.add_bounds(b.var, b.block, b.lower, b.upper)
     if m.dynamics is not None:
         pad_next = nx - m.dynamics.numel()
         if pad_next == 0:

@@ -41,10 +41,9 @@ def _fixture_kin() -> SymbolicKinematics:
 
 
 def _heron_robot() -> Robot:
-    if not HERON.exists():
-        pytest.skip("robots/heron/robot.xml not there yet")
-    robot_mod = pytest.importorskip("cfmpc.robot")
-    return robot_mod.load_robot("heron")
+    from cfmpc.robot import load_robot
+
+    return load_robot("heron")
 
 
 @pytest.fixture(scope="module", params=["fixture", "heron"])

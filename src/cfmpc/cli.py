@@ -99,7 +99,6 @@ def cmd_check_robot(args: argparse.Namespace) -> int:
 
 
 def _check_robot(name: str, samples: int, seed: int) -> int:
-    import numpy as np
 
     from cfmpc.robot import load_robot
     from cfmpc.robot.check import compare_with_mujoco, robot_figures
@@ -144,20 +143,13 @@ def _check_robot(name: str, samples: int, seed: int) -> int:
         errors,
         _TOL,
     )
-    try:
-        from cfmpc.kinematics import max_error_vs_pinocchio
-    except (ImportError, AttributeError):
-        print("CasADi kinematics: not available")
-    else:
-        kin = max_error_vs_pinocchio(robot, samples, seed)
-        if isinstance(kin, Mapping):
-            ok &= _print_errors(
-                f"CasADi vs Pinocchio kinematics, worst abs error ({samples} states):", kin, _TOL
-            )
-        else:
-            err = float(np.max(kin))
-            print(f"CasADi vs Pinocchio kinematics: {err:.2e}  {_verdict(err, _TOL)}")
-            ok &= err <= _TOL
+    from cfmpc.kinematics import max_error_vs_pinocchio
+
+    ok &= _print_errors(
+        f"CasADi vs Pinocchio kinematics, worst abs error ({samples} states):",
+        max_error_vs_pinocchio(robot, samples, seed),
+        _TOL,
+    )
     print("result: " + ("OK" if ok else "FAIL"))
     return 0 if ok else 1
 

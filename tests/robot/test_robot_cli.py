@@ -23,7 +23,8 @@ def test_check_robot_heron(capsys):
         "result: OK",
     ):
         assert text in out
-    assert "kinematics" in out  # the CasADi check ran, or says it is not available
+    assert "CasADi vs Pinocchio kinematics, worst abs error (5 states):" in out
+    assert "not available" not in out
 
 
 def test_check_robot_default_is_heron(capsys):
