@@ -11,7 +11,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.cfmpc-installed
 ARGS ?=
 
-.PHONY: setup walk media check-robot test lint bench clean
+.PHONY: setup walk media check-robot test test-fast lint bench clean
 
 setup: $(STAMP)
 
@@ -35,6 +35,9 @@ check-robot: setup
 
 test: setup
 	$(PY) -m pytest $(ARGS)
+
+test-fast: setup
+	$(PY) -m pytest -m "not slow" $(ARGS)
 
 lint: setup
 	$(PY) -m ruff check src tests benchmarks

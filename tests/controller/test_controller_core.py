@@ -61,6 +61,7 @@ def test_failed_solve_falls_back_to_the_previous_plan(robot):
         abort.step(0.03, q, v)
 
 
+@pytest.mark.slow
 def test_walks_two_seconds(robot, tmp_path):
     """Closed loop in MuJoCo with the paper's settings: stays up and moves forward."""
     from cfmpc.sim.loop import simulate

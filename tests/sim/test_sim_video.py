@@ -17,6 +17,8 @@ from cfmpc.sim.overlay import _contact_runs
 from cfmpc.sim.render import CameraView, RenderError, gl_backend
 from cfmpc.sim.video import LogFrames, VideoError, VideoOptions, frame_ticks, render_log
 
+pytestmark = pytest.mark.slow  # renders videos (software OpenGL)
+
 
 def frames_of(path) -> tuple[dict, Iterator[np.ndarray]]:
     import imageio_ffmpeg
