@@ -16,10 +16,9 @@ from cfmpc.kinematics import (
     BASE_QUANTITIES,
     SIDE_QUANTITIES,
     SymbolicKinematics,
-    difference,
-    integrate,
     max_error_vs_pinocchio,
 )
+from cfmpc.lie import difference, integrate
 
 if TYPE_CHECKING:
     from cfmpc.robot import Robot

@@ -2,8 +2,23 @@
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
-from cfmpc.lie import quat_xyzw_to_matrix, rechart, so3_exp, so3_log
+from cfmpc.errors import ProblemError
+from cfmpc.lie import (
+    difference,
+    hat,
+    integrate,
+    quat_exp,
+    quat_log,
+    quat_matrix,
+    quat_mul,
+    rechart,
+    rechart_rotations,
+    so3_exp,
+    so3_log,
+    yaw,
+)
 
 
 def _random_q(rng, nj=12):
@@ -30,11 +45,18 @@ def test_quaternion_matrix():
     for _ in range(10):
         q = _random_q(rng)
         expected = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
-        np.testing.assert_allclose(quat_xyzw_to_matrix(q[3:7]), expected, atol=1e-12)
+        np.testing.assert_allclose(quat_matrix(q[3:7]), expected, atol=1e-12)
+        np.testing.assert_allclose(quat_matrix(3.0 * q[[6, 3, 4, 5]], "wxyz"), expected, atol=1e-12)
+    quats = rng.normal(size=(4, 5, 4))  # batched, not unit
+    batch = quat_matrix(quats)
+    for idx in np.ndindex(4, 5):
+        np.testing.assert_allclose(batch[idx], quat_matrix(quats[idx]), atol=1e-13)
+    with pytest.raises(ValueError, match="order"):
+        quat_matrix(quats, "zyxw")
 
 
 def _integrate(q0, dq):
-    R0 = quat_xyzw_to_matrix(q0[3:7])
+    R0 = quat_matrix(q0[3:7])
     R = R0 @ so3_exp(dq[3:6])
     return q0[:3] + R0 @ dq[:3], R, q0[7:] + dq[6:]
 
@@ -52,3 +74,68 @@ def test_rechart_describes_the_same_configuration():
         np.testing.assert_allclose(ja, jb, atol=1e-12)
     base_only = rechart(q_old, q_new, dq[:, :6])
     np.testing.assert_allclose(base_only, out[:, :6], atol=1e-12)
+
+
+def _pin_quat(q):
+    return pin.Quaternion(q[3], q[0], q[1], q[2])  # Quaternion(w, x, y, z)
+
+
+def test_quaternion_algebra_against_pinocchio():
+    rng = np.random.default_rng(4)
+    a, b = rng.normal(size=(2, 20, 4))
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    ab = quat_mul(a, b)
+    for ai, bi, abi in zip(a, b, ab, strict=True):
+        expected = (_pin_quat(ai) * _pin_quat(bi)).coeffs()  # coeffs(): x, y, z, w
+        np.testing.assert_allclose(abi, expected, atol=1e-14)
+    np.testing.assert_allclose(quat_mul(a[0], b[0]), ab[0], atol=0)
+    for scale in (0.0, 1e-10, 1e-4, 1.0, 3.0):
+        w = rng.normal(size=(10, 3))
+        w *= scale / np.maximum(np.linalg.norm(w, axis=1, keepdims=True), 1e-300)
+        e = quat_exp(w)
+        for wi, ei in zip(w, e, strict=True):
+            np.testing.assert_allclose(quat_matrix(ei), pin.exp3(wi), atol=1e-14)
+            np.testing.assert_allclose(ei, pin.exp3_quat(wi), atol=1e-14)
+        np.testing.assert_allclose(quat_log(e), w, atol=1e-12)
+        np.testing.assert_allclose(quat_log(-e), w, atol=1e-12)  # q and -q: the same rotation
+        for ei in e:
+            np.testing.assert_allclose(quat_log(ei), pin.log3(quat_matrix(ei)), atol=1e-9)
+    v = rng.normal(size=(6, 3))
+    np.testing.assert_allclose(hat(v) @ v[1], np.cross(v, v[1]), atol=1e-14)
+
+
+def test_yaw_is_the_heading_of_the_x_axis():
+    rng = np.random.default_rng(5)
+    q = rng.normal(size=(30, 4))
+    R = quat_matrix(q)
+    np.testing.assert_allclose(yaw(q), np.arctan2(R[:, 1, 0], R[:, 0, 0]), atol=1e-12)
+    np.testing.assert_allclose(yaw(q[:, [3, 0, 1, 2]], "wxyz"), yaw(q), atol=0)
+    for qi, Ri in zip(q, R, strict=True):
+        rpy = pin.rpy.matrixToRpy(Ri)
+        np.testing.assert_allclose(yaw(qi), rpy[2], atol=1e-10)
+
+
+def test_integrate_and_difference_sizes_are_checked():
+    q0 = np.concatenate([np.zeros(3), [0.0, 0.0, 0.0, 1.0], np.zeros(12)])
+    with pytest.raises(ProblemError, match="dq of size 6"):
+        integrate(q0, np.zeros(19))
+    with pytest.raises(ProblemError, match="q of size 7"):
+        difference(q0, np.zeros(18))
+    R0 = quat_matrix(q0[3:7])
+    dq = np.arange(18) * 0.1
+    np.testing.assert_array_equal(integrate(q0, dq, R0), integrate(q0, dq))
+
+
+def test_rechart_rotations_is_the_rotation_part_of_rechart():
+    rng = np.random.default_rng(6)
+    for scale in (0.0, 1e-9, 1e-3, 1.0, 2.5):
+        q0 = np.concatenate([rng.normal(size=3), rng.normal(size=4), rng.normal(size=12)])
+        q0[3:7] /= np.linalg.norm(q0[3:7])
+        q1 = q0.copy()
+        q1[3:7] = rng.normal(size=4)
+        q1[3:7] /= np.linalg.norm(q1[3:7])
+        th = rng.normal(size=(12, 6))
+        th[:, 3:] *= scale
+        np.testing.assert_allclose(rechart_rotations(q0[3:7], q1[3:7], th[:, 3:]),
+                                   rechart(q0[:7], q1[:7], th)[:, 3:], atol=1e-10)

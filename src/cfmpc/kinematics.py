@@ -56,13 +56,12 @@ import numpy as np
 import pinocchio as pin
 
 from cfmpc.errors import ProblemError, RobotError
+from cfmpc.lie import difference, integrate
 
 __all__ = [
     "BASE_QUANTITIES",
     "SIDE_QUANTITIES",
     "SymbolicKinematics",
-    "difference",
-    "integrate",
     "max_error_vs_pinocchio",
     "quat_matrix_sx",
 ]
@@ -96,61 +95,6 @@ _TAYLOR_H2 = 1e-4
 _CACHE_SIZE = 32
 
 SX = ca.SX
-
-
-# --------------------------------------------------------------------------------------------
-# numpy local-coordinate map
-# --------------------------------------------------------------------------------------------
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of quaternions stored [x, y, z, w]."""
-    va, wa, vb, wb = a[:3], a[3], b[:3], b[3]
-    return np.concatenate([wa * vb + wb * va + np.cross(va, vb), [wa * wb - va @ vb]])
-
-
-def _quat_matrix(qu: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a unit quaternion [x, y, z, w]."""
-    x, y, z, w = qu
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def _check_q_dq(q0: Any, dq: Any, dq_name: str, dq_len_offset: int) -> tuple[np.ndarray, ...]:
-    q0 = np.asarray(q0, dtype=float).reshape(-1)
-    dq = np.asarray(dq, dtype=float).reshape(-1)
-    if q0.size < 7 or dq.size != q0.size - dq_len_offset:
-        raise ProblemError(
-            f"expected q0 of size 7 + nj and {dq_name} of size {'6' if dq_len_offset else '7'}"
-            f" + nj, got sizes {q0.size} and {dq.size}"
-        )
-    return q0, dq
-
-
-def integrate(q0: Any, dq: Any) -> np.ndarray:
-    """q = q0 (+) dq in the project's local coordinates (module docstring); q0 (nq), dq (nv)."""
-    q0, dq = _check_q_dq(q0, dq, "dq", 1)
-    R0 = _quat_matrix(q0[3:7])
-    w = dq[3:6]
-    h = 0.5 * float(np.linalg.norm(w))
-    e = np.concatenate([0.5 * np.sinc(h / np.pi) * w, [math.cos(h)]])  # quaternion of Exp(w)
-    return np.concatenate([q0[:3] + R0 @ dq[:3], _quat_mul(q0[3:7], e), q0[7:] + dq[6:]])
-
-
-def difference(q0: Any, q: Any) -> np.ndarray:
-    """dq with q = q0 (+) dq (inverse of `integrate`), rotation angle in [0, pi]; sizes nq -> nv."""
-    q0, q = _check_q_dq(q0, q, "q", 0)
-    R0 = _quat_matrix(q0[3:7])
-    rel = _quat_mul(q0[3:7] * np.array([-1.0, -1.0, -1.0, 1.0]), q[3:7])
-    if rel[3] < 0.0:
-        rel = -rel
-    n = float(np.linalg.norm(rel[:3]))
-    # angle / n = 2 atan2(n, w) / n; for tiny n its series 2/w (1 - n^2/(3 w^2)) is 2/w to 1e-16
-    k = 2.0 / rel[3] if n < 1e-8 else 2.0 * math.atan2(n, rel[3]) / n
-    return np.concatenate([R0.T @ (q[:3] - q0[:3]), k * rel[:3], q[7:] - q0[7:]])
 
 
 # --------------------------------------------------------------------------------------------

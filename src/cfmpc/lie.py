@@ -1,20 +1,47 @@
-"""Batched SO(3) maps and the re-expression of local coordinates in a new chart (numpy).
+"""Rotations and the project's local coordinates, numeric (numpy): the one home of this maths.
 
-Local coordinates follow cfmpc.kinematics: q = q0 (+) dq with base position p0 + R0 dp,
-base rotation R0 Exp(dtheta) and joints qj0 + dqj. Each MPC tick moves q0, so the previous
-solution's dq (kept as warm start) is re-expressed around the new q0 with `rechart`.
+Quaternions are stored ``[x, y, z, w]`` (Pinocchio's order) unless a function takes
+``order="wxyz"`` (MuJoCo's order). Batched functions take leading dimensions (..., 4) or
+(..., 3); 1-D inputs take scalar fast paths where a per-tick call needs them. The symbolic
+(CasADi SX) twins live in :mod:`cfmpc.kinematics`.
+
+Local coordinates (see :mod:`cfmpc.kinematics`): q = q0 (+) dq with base position
+p0 + R0 dp, base rotation R0 Exp(dtheta) and joints qj0 + dqj. Each MPC tick moves q0, so
+the previous solution's dq (kept as warm start) is re-expressed around the new q0 with
+:func:`rechart`. All angles in rad.
 """
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 import numpy as np
 
-__all__ = ["so3_exp", "so3_log", "quat_xyzw_to_matrix", "rechart", "rechart_rotations"]
+from cfmpc.errors import ProblemError
+
+__all__ = [
+    "hat",
+    "so3_exp",
+    "so3_log",
+    "quat_matrix",
+    "quat_mul",
+    "quat_exp",
+    "quat_log",
+    "yaw",
+    "integrate",
+    "difference",
+    "rechart",
+    "rechart_rotations",
+]
 
 _SMALL = 1e-8
+_XYZW_OF_WXYZ = (1, 2, 3, 0)
 
 
-def _hat(w: np.ndarray) -> np.ndarray:
+def hat(w: np.ndarray) -> np.ndarray:
+    """Skew matrices (..., 3, 3) of vectors w (..., 3): hat(w) @ v = w x v."""
+    w = np.asarray(w, dtype=float)
     z = np.zeros(w.shape[:-1])
     return np.stack(
         [
@@ -27,10 +54,10 @@ def _hat(w: np.ndarray) -> np.ndarray:
 
 
 def so3_exp(w: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) of rotation vectors w (..., 3) in rad."""
+    """Rotation matrices (..., 3, 3) of rotation vectors w (..., 3) (rad)."""
     w = np.asarray(w, dtype=float)
     th = np.linalg.norm(w, axis=-1)[..., None, None]
-    K = _hat(w)
+    K = hat(w)
     small = th < _SMALL
     ths = np.where(small, 1.0, th)
     a = np.where(small, 1.0 - th**2 / 6.0, np.sin(ths) / ths)
@@ -39,7 +66,7 @@ def so3_exp(w: np.ndarray) -> np.ndarray:
 
 
 def so3_log(R: np.ndarray) -> np.ndarray:
-    """Rotation vectors (..., 3) in rad of rotation matrices R (..., 3, 3), angle in [0, pi]."""
+    """Rotation vectors (..., 3) (rad) of rotation matrices R (..., 3, 3), angle in [0, pi]."""
     R = np.asarray(R, dtype=float)
     cos = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
     th = np.arccos(cos)
@@ -65,27 +92,135 @@ def so3_log(R: np.ndarray) -> np.ndarray:
     return w
 
 
-def quat_xyzw_to_matrix(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a (not necessarily unit) quaternion in Pinocchio's [x, y, z, w] order."""
-    x, y, z, w = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
-    return np.array(
+def _xyzw(quat: Any, order: str) -> np.ndarray:
+    q = np.asarray(quat, dtype=float)
+    if order == "xyzw":
+        return q
+    if order == "wxyz":
+        return q[..., _XYZW_OF_WXYZ]
+    raise ValueError(f"quaternion order must be 'xyzw' or 'wxyz', got {order!r}")
+
+
+def quat_matrix(quat: Any, order: str = "xyzw") -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of quaternions (..., 4), normalized first (not zero)."""
+    q = _xyzw(quat, order)
+    if q.ndim == 1:
+        n = math.sqrt(float(q @ q))
+        x, y, z, w = (float(a) / n for a in q)
+        return np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+    x, y, z, w = np.moveaxis(q / np.linalg.norm(q, axis=-1, keepdims=True), -1, 0)
+    r = np.empty(q.shape[:-1] + (3, 3))
+    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    r[..., 0, 1] = 2 * (x * y - w * z)
+    r[..., 0, 2] = 2 * (x * z + w * y)
+    r[..., 1, 0] = 2 * (x * y + w * z)
+    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    r[..., 1, 2] = 2 * (y * z - w * x)
+    r[..., 2, 0] = 2 * (x * z - w * y)
+    r[..., 2, 1] = 2 * (y * z + w * x)
+    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
+def quat_mul(a: Any, b: Any) -> np.ndarray:
+    """Hamilton products a b (..., 4) of quaternions [x, y, z, w] (broadcast)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    x1, y1, z1, w1 = np.moveaxis(a, -1, 0)
+    x2, y2, z2, w2 = np.moveaxis(b, -1, 0)
+    # grouped as w1 v2 + w2 v1 + v1 x v2: a conj(a) is exactly the identity
+    return np.stack(
         [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
+            (w1 * x2 + w2 * x1) + (y1 * z2 - z1 * y2),
+            (w1 * y2 + w2 * y1) + (z1 * x2 - x1 * z2),
+            (w1 * z2 + w2 * z1) + (x1 * y2 - y1 * x2),
+            w1 * w2 - (x1 * x2 + y1 * y2 + z1 * z2),
+        ],
+        -1,
     )
+
+
+def quat_exp(w: Any) -> np.ndarray:
+    """Unit quaternions [x, y, z, w] (..., 4) of Exp(w) for rotation vectors w (..., 3) (rad)."""
+    w = np.asarray(w, dtype=float)
+    th = np.linalg.norm(w, axis=-1)
+    k = np.where(th < _SMALL, 0.5 - th * th / 48.0, np.sin(0.5 * th) / np.maximum(th, 1e-300))
+    return np.concatenate([k[..., None] * w, np.cos(0.5 * th)[..., None]], -1)
+
+
+def quat_log(quat: Any) -> np.ndarray:
+    """Rotation vectors (..., 3) (rad, angle in [0, pi]) of unit quaternions [x, y, z, w]."""
+    q = np.asarray(quat, dtype=float)
+    v, w = q[..., :3], q[..., 3]
+    sign = np.where(w < 0.0, -1.0, 1.0)  # q and -q are the same rotation: take w >= 0
+    n = np.linalg.norm(v, axis=-1)
+    aw = np.abs(w)
+    # angle / n = 2 atan2(n, |w|) / n; for tiny n its series 2/|w| (1 - n^2/(3 w^2)) is 2/|w|
+    f = np.where(n < _SMALL, 2.0 / np.maximum(aw, 1e-300),
+                 2.0 * np.arctan2(n, aw) / np.maximum(n, 1e-300))
+    return (sign * f)[..., None] * v
+
+
+def yaw(quat: Any, order: str = "xyzw") -> np.ndarray:
+    """ZYX yaw (rad) of quaternions (..., 4), any norm: the heading of the rotated x axis."""
+    x, y, z, w = np.moveaxis(_xyzw(quat, order), -1, 0)
+    return np.arctan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+
+
+def _check_sizes(q0: Any, dq: Any, dq_name: str, offset: int) -> tuple[np.ndarray, np.ndarray]:
+    q0 = np.asarray(q0, dtype=float).reshape(-1)
+    dq = np.asarray(dq, dtype=float).reshape(-1)
+    if q0.size < 7 or dq.size != q0.size - offset:
+        raise ProblemError(
+            f"expected q0 of size 7 + nj and {dq_name} of size {'6' if offset else '7'}"
+            f" + nj, got sizes {q0.size} and {dq.size}"
+        )
+    return q0, dq
+
+
+def integrate(q0: Any, dq: Any, R0: np.ndarray | None = None) -> np.ndarray:
+    """q = q0 (+) dq in local coordinates; q0 (nq), dq (nv); R0: q0's rotation if known."""
+    q0, dq = _check_sizes(q0, dq, "dq", 1)
+    if R0 is None:
+        R0 = quat_matrix(q0[3:7])
+    wx, wy, wz = float(dq[3]), float(dq[4]), float(dq[5])
+    th = math.sqrt(wx * wx + wy * wy + wz * wz)
+    k = 0.5 - th * th / 48.0 if th < _SMALL else math.sin(0.5 * th) / th
+    ex, ey, ez, ew = k * wx, k * wy, k * wz, math.cos(0.5 * th)
+    x, y, z, w = (float(a) for a in q0[3:7])
+    q = np.empty_like(q0)
+    q[:3] = q0[:3] + R0 @ dq[:3]
+    q[3] = w * ex + x * ew + y * ez - z * ey
+    q[4] = w * ey - x * ez + y * ew + z * ex
+    q[5] = w * ez + x * ey - y * ex + z * ew
+    q[6] = w * ew - x * ex - y * ey - z * ez
+    q[7:] = q0[7:] + dq[6:]
+    return q
+
+
+def difference(q0: Any, q: Any) -> np.ndarray:
+    """dq with q = q0 (+) dq (inverse of :func:`integrate`), angle in [0, pi]; nq, nq -> nv."""
+    q0, q = _check_sizes(q0, q, "q", 0)
+    rel = quat_mul(q0[3:7] * np.array([-1.0, -1.0, -1.0, 1.0]), q[3:7])
+    return np.concatenate([quat_matrix(q0[3:7]).T @ (q[:3] - q0[:3]), quat_log(rel),
+                           q[7:] - q0[7:]])
 
 
 def rechart(q0_old: np.ndarray, q0_new: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """Re-express local coordinates dq (K, 6 + nj) or base-only (K, 6) around q0_new.
 
     Each row describes the configuration q0_old (+) dq[k]; the result describes the same
-    configuration as q0_new (+) result[k].
+    configuration as q0_new (+) result[k]. The matrix-based reference of the controller's
+    fast path (:func:`rechart_rotations` for the rotations).
     """
     dq = np.atleast_2d(np.asarray(dq, dtype=float))
-    R_old = quat_xyzw_to_matrix(q0_old[3:7])
-    R_new = quat_xyzw_to_matrix(q0_new[3:7])
+    R_old = quat_matrix(q0_old[3:7])
+    R_new = quat_matrix(q0_new[3:7])
     out = np.empty_like(dq)
     p_world = q0_old[:3] + dq[:, :3] @ R_old.T
     out[:, :3] = (p_world - q0_new[:3]) @ R_new
@@ -98,30 +233,9 @@ def rechart(q0_old: np.ndarray, q0_new: np.ndarray, dq: np.ndarray) -> np.ndarra
 
 def rechart_rotations(quat_old: np.ndarray, quat_new: np.ndarray, theta: np.ndarray
                       ) -> np.ndarray:
-    """log(R_new^T R_old Exp(theta_k)) for rotation vectors theta (K, 3) (rad), with
-    quaternions [x, y, z, w]: the rotation part of :func:`rechart` with quaternion algebra
-    (the fast path of the controller's warm start; :func:`rechart` is its reference)."""
-    th = np.sqrt(np.einsum("ij,ij->i", theta, theta))
-    k = np.where(th < 1e-8, 0.5 - th * th / 48.0, np.sin(0.5 * th) / np.maximum(th, 1e-300))
-    e = np.empty((theta.shape[0], 4))
-    e[:, :3] = k[:, None] * theta
-    e[:, 3] = np.cos(0.5 * th)
-    # r = conj(q_new) * q_old, then r * e
-    x1, y1, z1, w1 = -quat_new[0], -quat_new[1], -quat_new[2], quat_new[3]
-    x2, y2, z2, w2 = quat_old
-    r = np.array([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                  w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                  w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-                  w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2])
+    """log(R_new^T R_old Exp(theta_k)) (K, 3) for rotation vectors theta (K, 3) (rad) and
+    quaternions [x, y, z, w]: the rotation part of :func:`rechart` in quaternion algebra."""
+    conj_new = np.asarray(quat_new, dtype=float) * np.array([-1.0, -1.0, -1.0, 1.0])
+    r = quat_mul(conj_new, quat_old)
     r /= np.linalg.norm(r)
-    rx, ry, rz, rw = r
-    ex, ey, ez, ew = e.T
-    qx = rw * ex + rx * ew + ry * ez - rz * ey
-    qy = rw * ey - rx * ez + ry * ew + rz * ex
-    qz = rw * ez + rx * ey - ry * ex + rz * ew
-    qw = rw * ew - rx * ex - ry * ey - rz * ez
-    sign = np.where(qw < 0.0, -1.0, 1.0)
-    n = np.sqrt(qx * qx + qy * qy + qz * qz)
-    f = np.where(n < 1e-12, 2.0 / np.maximum(np.abs(qw), 1e-300),
-                 2.0 * np.arctan2(n, np.abs(qw)) / np.maximum(n, 1e-300)) * sign
-    return np.stack([f * qx, f * qy, f * qz], axis=1)
+    return quat_log(quat_mul(r, quat_exp(theta)))

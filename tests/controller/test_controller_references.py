@@ -7,9 +7,9 @@ import pinocchio as pin
 import pytest
 from controller_parts import make_parts
 
-from cfmpc.controller import integrate_q, swing_xy_shape
 from cfmpc.controller import references as refs_mod
-from cfmpc.lie import quat_xyzw_to_matrix
+from cfmpc.controller import swing_xy_shape
+from cfmpc.lie import quat_matrix
 
 
 def _random_state(robot, rng):
@@ -30,7 +30,7 @@ def test_base_references_approach_the_targets_consistently(parts):
     q[2] += 0.02
     q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0.03, -0.05, 0.2)).coeffs()
     ref = tb.sampler.sample(1.0)
-    pose, vel = tb.base_refs(q, quat_xyzw_to_matrix(q[3:7]), ref)
+    pose, vel = tb.base_refs(q, quat_matrix(q[3:7]), ref)
     tk = ref.t - ref.t[0]
     target = ref.base_height[0]
     np.testing.assert_allclose(pose[:, 2], (target - q[2]) * (1.0 - np.exp(-tk / tau)),
@@ -53,7 +53,7 @@ def test_base_references_approach_the_targets_consistently(parts):
     # at the target: no correction
     q = robot.q_stand.copy()
     q[2] = target
-    pose, vel = tb.base_refs(q, quat_xyzw_to_matrix(q[3:7]), ref)
+    pose, vel = tb.base_refs(q, quat_matrix(q[3:7]), ref)
     np.testing.assert_allclose(pose[:, 2:5], 0.0, atol=1e-12)
     np.testing.assert_allclose(vel[:, 2:5], 0.0, atol=1e-12)
 
@@ -107,24 +107,3 @@ def test_srb_foot_reference_is_below_the_hip_at_mid_stance(parts, heron, heron_k
     ref = tbs.sampler.sample(0.3)
     p = tbs.foot_pos_ref(ref, slice(n_wb, n_wb + standing.models.n_srb + 1))
     np.testing.assert_allclose(p, np.broadcast_to(nominal, p.shape))
-
-
-def test_fast_local_maps_match_the_reference_implementations():
-    from cfmpc.kinematics import integrate
-    from cfmpc.lie import rechart, rechart_rotations
-
-    rng = np.random.default_rng(5)
-    for scale in (0.0, 1e-9, 1e-3, 1.0, 2.5):
-        q0 = np.concatenate([rng.normal(size=3), rng.normal(size=4), rng.normal(size=12)])
-        q0[3:7] /= np.linalg.norm(q0[3:7])
-        q1 = q0.copy()
-        q1[3:7] = rng.normal(size=4)
-        q1[3:7] /= np.linalg.norm(q1[3:7])
-        dq = rng.normal(size=18)
-        dq[3:6] *= scale
-        np.testing.assert_allclose(integrate_q(q0, quat_xyzw_to_matrix(q0[3:7]), dq),
-                                   integrate(q0, dq), atol=1e-14)
-        th = rng.normal(size=(12, 6))
-        th[:, 3:] *= scale
-        np.testing.assert_allclose(rechart_rotations(q0[3:7], q1[3:7], th[:, 3:]),
-                                   rechart(q0[:7], q1[:7], th)[:, 3:], atol=1e-10)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cfmpc.kinematics import integrate
+from cfmpc.lie import integrate
 
 
 def _rows(data, group, field, kind_layout, block):

@@ -12,12 +12,12 @@ import pytest
 from cfmpc.kinematics import SymbolicKinematics
 from cfmpc.lie import so3_exp
 from cfmpc.sim import load_log
+from cfmpc.sim.metrics import heading_velocity
 from cfmpc.sim.overlay import (
     OverlayStyle,
     PlanGeometry,
     PlanOverlay,
     draw_plan,
-    heading_velocity,
     srb_world,
     status_text,
 )
@@ -175,7 +175,9 @@ def test_heading_velocity_and_status_text():
     qvel[:2] = 0.3 * np.array([math.cos(yaw), math.sin(yaw)]) + 0.1 * np.array(
         [-math.sin(yaw), math.cos(yaw)])
     qvel[5] = 0.25  # body z = world z for a pure yaw
-    np.testing.assert_allclose(heading_velocity(qpos, qvel)[0], [0.3, 0.1, 0.25], atol=1e-12)
+    np.testing.assert_allclose(heading_velocity(qpos, qvel), [0.3, 0.1, 0.25], atol=1e-12)
+    np.testing.assert_allclose(heading_velocity(qpos[None], qvel[None]), [[0.3, 0.1, 0.25]],
+                               atol=1e-12)
     text = status_text(1.234, [0.3, 0, 0.1], [0.28, 0.01, 0.09], 12.34, 2)
     assert "t  1.23 s" in text and "cmd vx +0.30" in text and "meas vx +0.28" in text
     assert "solve  12.3 ms" in text and "fallbacks 2" in text

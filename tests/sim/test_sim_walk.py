@@ -11,7 +11,6 @@ from sim_helpers import short
 
 from cfmpc.cli import WALK_OVERRIDES, build_parser, main
 from cfmpc.sim import StandController, load_log, run_walk
-from cfmpc.sim.walk import ControllerUnavailableError, load_controller_factory
 
 
 def _stand(robot, cfg):
@@ -64,14 +63,6 @@ def test_walk_bad_flag_value_exits_2(capsys):
     assert "solver.hpipm_mod" in _one_error_line(capsys)
     assert main(["walk", "--set", "solver.max_iter"]) == 2
     assert "expected key=value" in _one_error_line(capsys)
-
-
-def test_walk_without_controller_exits_2(monkeypatch, capsys):
-    monkeypatch.setitem(sys.modules, "cfmpc.controller", types.ModuleType("cfmpc.controller"))
-    with pytest.raises(ControllerUnavailableError):
-        load_controller_factory()
-    assert main(["walk", "--duration", "0.1"]) == 2
-    assert "the MPC controller is not available yet" in _one_error_line(capsys)
 
 
 def test_walk_cli_end_to_end_with_stand_in(monkeypatch, tmp_path, capsys):

@@ -4,8 +4,8 @@ references`), term writing (:mod:`~cfmpc.controller.writer`)."""
 
 from cfmpc.controller.core import Controller, make_controller
 from cfmpc.controller.params import Linearization
-from cfmpc.controller.references import References, Tick, integrate_q, swing_xy_shape
+from cfmpc.controller.references import References, Tick, swing_xy_shape
 from cfmpc.controller.writer import TermWriter
 
 __all__ = ["Controller", "make_controller", "Linearization", "References", "Tick",
-           "TermWriter", "integrate_q", "swing_xy_shape"]
+           "TermWriter", "swing_xy_shape"]

@@ -29,12 +29,12 @@ import numpy as np
 
 from cfmpc.config import Config
 from cfmpc.controller.params import Linearization
-from cfmpc.controller.references import References, integrate_q
+from cfmpc.controller.references import References
 from cfmpc.controller.writer import TermWriter
 from cfmpc.errors import SolverError
 from cfmpc.interfaces import TickResult
 from cfmpc.kinematics import SymbolicKinematics
-from cfmpc.lie import quat_xyzw_to_matrix, rechart_rotations
+from cfmpc.lie import integrate, quat_matrix, rechart_rotations
 from cfmpc.ocp.cascade import build_models, build_problem
 from cfmpc.robot import Robot
 from cfmpc.solver import Solver
@@ -157,7 +157,7 @@ class Controller:
         us = self._plan[3]
         a = self.linearization.wb_acceleration(q, v, self._last_tau,
                                                us[self._plan_stage(t)][nj:nj + 12])
-        q1 = integrate_q(q, quat_xyzw_to_matrix(q[3:7]), delay * v)
+        q1 = integrate(q, delay * v)
         return t + delay, q1, v + delay * a
 
     def _integrate_velocity(self, q: np.ndarray, v: np.ndarray) -> None:
@@ -167,7 +167,7 @@ class Controller:
         gain = self.cfg.controller.velocity_integral_gain
         if gain <= 0.0:
             return
-        R = quat_xyzw_to_matrix(q[3:7])
+        R = quat_matrix(q[3:7])
         vw = R @ v[:3]
         yaw = math.atan2(R[1, 0], R[0, 0])
         c, s = math.cos(yaw), math.sin(yaw)

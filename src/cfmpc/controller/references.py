@@ -20,10 +20,10 @@ import pinocchio as pin
 from cfmpc.config import Config
 from cfmpc.errors import RobotError
 from cfmpc.gait.reference import GaitReference, HorizonSampler
-from cfmpc.lie import quat_xyzw_to_matrix
+from cfmpc.lie import integrate, quat_matrix
 from cfmpc.robot import Robot
 
-__all__ = ["Tick", "References", "swing_xy_shape", "integrate_q", "APPROACH_TIME"]
+__all__ = ["Tick", "References", "swing_xy_shape", "APPROACH_TIME"]
 
 SIDES = ("left", "right")
 #: Largest support-surface height (m) and tilt (rad) read from a standing foot.
@@ -42,25 +42,6 @@ def swing_xy_shape(s: np.ndarray) -> np.ndarray:
     touchdown (like the vertical arc's velocity: a controlled touchdown), flat in between
     (peak 1.25 x the mean speed)."""
     return 1.25 * (1.0 - (2.0 * s - 1.0) ** 4)
-
-
-def integrate_q(q0: np.ndarray, R0: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    """q0 (+) dq (cfmpc.kinematics.integrate) for a q0 with rotation matrix R0, written out
-    in scalars (about 10x faster than the general one for this one call per tick)."""
-    wx, wy, wz = float(dq[3]), float(dq[4]), float(dq[5])
-    th = math.sqrt(wx * wx + wy * wy + wz * wz)
-    h = 0.5 * th
-    k = 0.5 if th < 1e-8 else math.sin(h) / th  # sin(th/2) / th: Exp(w) = (k w, cos(th/2))
-    ex, ey, ez, ew = k * wx, k * wy, k * wz, math.cos(h)
-    x, y, z, w = (float(a) for a in q0[3:7])
-    q = np.empty_like(q0)
-    q[:3] = q0[:3] + R0 @ dq[:3]
-    q[3] = w * ex + x * ew + y * ez - z * ey
-    q[4] = w * ey - x * ez + y * ew + z * ex
-    q[5] = w * ez + x * ey - y * ex + z * ew
-    q[6] = w * ew - x * ex - y * ey - z * ez
-    q[7:] = q0[7:] + dq[6:]
-    return q
 
 
 @dataclass
@@ -240,8 +221,8 @@ class References:
         if sole_rot is not None:
             rots = sole_rot
         if v0 is not None:
-            R0 = quat_xyzw_to_matrix(q0[3:7])
-            q1 = integrate_q(q0, R0, self._dt_wb * np.asarray(v0))
+            R0 = quat_matrix(q0[3:7])
+            q1 = integrate(q0, self._dt_wb * np.asarray(v0), R0)
             pin.forwardKinematics(model, data, q1)
         out = np.empty((2, 3))
         for i, fid in enumerate(self._sole_ids):
@@ -294,7 +275,7 @@ class References:
         first_swing = np.where(swing_any.any(axis=0), np.argmax(swing_any, axis=0), n1)
         held = c[0] & (np.arange(n1)[:, None] < first_swing)  # (n+1, 2)
         held_vals = np.where(held[:, :, None], ground, 0.0)  # (n+1, 2, 3): h, roll, pitch
-        R0 = quat_xyzw_to_matrix(q0[3:7])
+        R0 = quat_matrix(q0[3:7])
         pose, vel_ref = self.base_refs(q0, R0, ref)
         yaw0 = math.atan2(R0[1, 0], R0[0, 0])
         cy, sy = math.cos(yaw0), math.sin(yaw0)

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cfmpc.errors import RobotError
+from cfmpc.lie import quat_matrix
 
 __all__ = [
     "StateError",
@@ -79,18 +80,7 @@ def _rot(wxyz: NDArray[np.float64], func: str, name: str) -> NDArray[np.float64]
     norm = np.linalg.norm(wxyz, axis=-1, keepdims=True)
     if np.any(norm < 1e-12):
         raise StateError(f"{func}: {name}: zero quaternion")
-    w, x, y, z = np.moveaxis(wxyz / norm, -1, 0)
-    r = np.empty(wxyz.shape[:-1] + (3, 3))
-    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    r[..., 0, 1] = 2 * (x * y - w * z)
-    r[..., 0, 2] = 2 * (x * z + w * y)
-    r[..., 1, 0] = 2 * (x * y + w * z)
-    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    r[..., 1, 2] = 2 * (y * z - w * x)
-    r[..., 2, 0] = 2 * (x * z - w * y)
-    r[..., 2, 1] = 2 * (y * z + w * x)
-    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
+    return quat_matrix(wxyz, "wxyz")
 
 
 def _rot_mj(qpos: NDArray[np.float64], func: str, name: str) -> NDArray[np.float64]:

@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from cfmpc.lie import quat_matrix
 from cfmpc.robot.conventions import StateError
 
 if TYPE_CHECKING:
@@ -134,20 +135,7 @@ def srb_terms(robot: Robot, q0: ArrayLike, data: DynamicsData | None = None) -> 
     model, data_ = robot.pin_model, ws.pin_data
     pin.crba(model, data_, q)
     y = data_.Ycrb[1]
-    x, yq, z, w = q[3:7].tolist()
-    gx, gy, gz = (float(g) for g in robot.gravity)
-    # R^T g, R = world from base for the unit quaternion (x, y, z, w), written out
-    r00, r11, r22 = 1 - 2 * (yq * yq + z * z), 1 - 2 * (x * x + z * z), 1 - 2 * (x * x + yq * yq)
-    r01, r10 = 2 * (x * yq - w * z), 2 * (x * yq + w * z)
-    r02, r20 = 2 * (x * z + w * yq), 2 * (x * z - w * yq)
-    r12, r21 = 2 * (yq * z - w * x), 2 * (yq * z + w * x)
-    g_base = np.array(
-        [
-            r00 * gx + r10 * gy + r20 * gz,
-            r01 * gx + r11 * gy + r21 * gz,
-            r02 * gx + r12 * gy + r22 * gz,
-        ]
-    )
+    g_base = quat_matrix(q[3:7]).T @ robot.gravity
     return SrbTerms(
         mass=float(y.mass),
         com_base=np.array(y.lever),

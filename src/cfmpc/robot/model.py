@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from cfmpc.lie import quat_matrix
 from cfmpc.robot import dynamics as _dyn
 from cfmpc.robot.conventions import mj_to_pin_q
 from cfmpc.robot.description import (
@@ -201,12 +202,6 @@ def _body_of_site(m: mujoco.MjModel, sid: int) -> int:
     return int(m.site_bodyid[sid])
 
 
-def _quat_to_mat(quat: NDArray[np.float64]) -> NDArray[np.float64]:
-    r = np.zeros(9)
-    mujoco.mju_quat2Mat(r, np.asarray(quat, dtype=np.float64))
-    return r.reshape(3, 3)
-
-
 def _check_mj(desc: RobotDescription, m: mujoco.MjModel) -> dict[str, Any]:
     """Check the description's names and the MJCF's structure; return MuJoCo ids and facts."""
     toml, xml = desc.toml_path, desc.xml_path
@@ -359,7 +354,7 @@ def _check_mj(desc: RobotDescription, m: mujoco.MjModel) -> dict[str, Any]:
             raise robot_error(toml, f"{where}.hip", f"no site or body {sd.hip!r} in {xml.name}")
 
         # geometry: corners form a rectangle centred on the sole, on the foot box's bottom face
-        r_s = _quat_to_mat(m.site_quat[sids[0]])
+        r_s = quat_matrix(m.site_quat[sids[0]], "wxyz")
         p_s = m.site_pos[sids[0]]
         local = np.array([r_s.T @ (m.site_pos[s] - p_s) for s in sids[1:]])
         a, b = np.abs(local[0, 0]), np.abs(local[0, 1])
@@ -379,7 +374,7 @@ def _check_mj(desc: RobotDescription, m: mujoco.MjModel) -> dict[str, Any]:
                 "the four sites must be the corners (+-a, +-b, 0) of "
                 f"a rectangle centred on the sole site {sd.sole!r}, in its frame",
             )
-        r_g = _quat_to_mat(m.geom_quat[gid])
+        r_g = quat_matrix(m.geom_quat[gid], "wxyz")
         size = m.geom_size[gid]
         pts = np.array([r_g.T @ (m.site_pos[s] - m.geom_pos[gid]) for s in sids])
         on_face = (

@@ -28,7 +28,6 @@ from cfmpc.sim.types import (
     TickResult,
 )
 from cfmpc.sim.walk import (
-    ControllerUnavailableError,
     WalkResult,
     load_controller_factory,
     run_walk,
@@ -37,7 +36,6 @@ from cfmpc.sim.walk import (
 __all__ = [
     "FALL_BAND",
     "ControllerLike",
-    "ControllerUnavailableError",
     "LiveCommand",
     "LiveInput",
     "LogError",

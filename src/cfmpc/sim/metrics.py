@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cfmpc.config import Config
+from cfmpc.lie import quat_matrix, yaw
 
 if TYPE_CHECKING:
     from cfmpc.sim.log import RunLog
@@ -26,16 +27,19 @@ MEAN_SPEED_WINDOW = 3.0
 
 def yaw_of_qpos(qpos: NDArray[np.float64]) -> NDArray[np.float64]:
     """Base yaw (rad) from MuJoCo qpos rows (quaternion w, x, y, z at 3:7), shape (...,)."""
-    w, x, y, z = (qpos[..., i] for i in range(3, 7))
-    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return yaw(qpos[..., 3:7], "wxyz")
 
 
 def heading_velocity(qpos: NDArray[np.float64], qvel: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Base (forward, lateral) velocity in the heading frame (m/s), shape (..., 2)."""
-    yaw = yaw_of_qpos(qpos)
-    c, s = np.cos(yaw), np.sin(yaw)
+    """Base velocity of MuJoCo states (..., nq) / (..., nv), shape (..., 3): forward and
+    lateral (m/s) in the heading frame, yaw rate (rad/s, world z; the free joint's qvel holds
+    the world linear and the body angular velocity)."""
+    qpos, qvel = np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float)
+    psi = yaw_of_qpos(qpos)
+    c, s = np.cos(psi), np.sin(psi)
     vx, vy = qvel[..., 0], qvel[..., 1]
-    return np.stack([c * vx + s * vy, -s * vx + c * vy], axis=-1)
+    wz = np.einsum("...j,...j->...", quat_matrix(qpos[..., 3:7], "wxyz")[..., 2, :], qvel[..., 3:6])
+    return np.stack([c * vx + s * vy, -s * vx + c * vy, wz], axis=-1)
 
 
 def _f(x: float) -> float | None:
@@ -88,7 +92,7 @@ def summarize(log: RunLog, cfg: Config, *, window_s: float = MEAN_SPEED_WINDOW) 
         if not np.any(in_window):
             in_window[:] = True
         mean_speed = float(np.mean(vel[in_window, 0]))
-        err = vel - np.array([cfg.target.vx, cfg.target.vy])
+        err = vel[:, :2] - np.array([cfg.target.vx, cfg.target.vy])
         vel_rmse = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
         h_rmse = float(np.sqrt(np.mean((log.qpos[:, 2] - _target_height(log, cfg)) ** 2)))
     else:

@@ -37,8 +37,7 @@ from numpy.typing import NDArray
 
 from cfmpc.config import Config
 from cfmpc.gait.schedule import ContactSchedule
-from cfmpc.kinematics import integrate
-from cfmpc.lie import quat_xyzw_to_matrix, so3_exp
+from cfmpc.lie import integrate, quat_matrix, so3_exp
 from cfmpc.robot import Robot
 
 __all__ = [
@@ -46,7 +45,6 @@ __all__ = [
     "PlanGeometry",
     "PlanOverlay",
     "draw_plan",
-    "heading_velocity",
     "srb_world",
     "status_text",
 ]
@@ -106,7 +104,7 @@ def srb_world(q0: Vec, x_srb: Vec) -> tuple[Vec, Vec]:
     q0 (m): p0 + R0 dp and p0 + R0 dp + R0 p_side (paper eq. 11)."""
     x = np.asarray(x_srb, dtype=float).reshape(-1, 18)
     q0 = np.asarray(q0, dtype=float)
-    R0 = quat_xyzw_to_matrix(q0[3:7])
+    R0 = quat_matrix(q0[3:7])
     base = q0[:3] + x[:, 0:3] @ R0.T
     feet = base[:, None, :] + x[:, 12:18].reshape(-1, 2, 3) @ R0.T
     return base, feet
@@ -114,24 +112,6 @@ def srb_world(q0: Vec, x_srb: Vec) -> tuple[Vec, Vec]:
 
 def _yaw(R: Vec) -> float:
     return math.atan2(R[1, 0], R[0, 0])
-
-
-def heading_velocity(qpos: Vec, qvel: Vec) -> Vec:
-    """Base velocity (vx, vy in m/s in the heading frame; wz in rad/s, world z) of MuJoCo
-    states (k, nq) / (k, nv) (free joint: world linear, body angular velocity)."""
-    qpos = np.atleast_2d(qpos)
-    qvel = np.atleast_2d(qvel)
-    w, x, y, z = qpos[:, 3], qpos[:, 4], qpos[:, 5], qpos[:, 6]
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    c, s = np.cos(yaw), np.sin(yaw)
-    vx = c * qvel[:, 0] + s * qvel[:, 1]
-    vy = -s * qvel[:, 0] + c * qvel[:, 1]
-    # world z component of the body angular velocity: third row of R times omega
-    r20 = 2 * (x * z - w * y)
-    r21 = 2 * (y * z + w * x)
-    r22 = 1 - 2 * (x * x + y * y)
-    wz = r20 * qvel[:, 3] + r21 * qvel[:, 4] + r22 * qvel[:, 5]
-    return np.stack([vx, vy, wz], axis=1)
 
 
 def status_text(
@@ -217,7 +197,7 @@ class PlanOverlay:
             base_path = np.concatenate([base_path, srb_base[1:]])
             times = t + self._srb_offsets[: x_srb.shape[0]]
             srb_contact = np.asarray(self.schedule.contact(times), dtype=bool).reshape(-1, 2)
-            R0 = quat_xyzw_to_matrix(q[3:7])
+            R0 = quat_matrix(q[3:7])
             srb_yaw = np.array([_yaw(R0 @ R) for R in so3_exp(x_srb[:, 3:6])])
         return PlanGeometry(
             base_path=base_path,

@@ -33,7 +33,8 @@ from cfmpc.config import Config, from_mapping
 from cfmpc.errors import CfmpcError
 from cfmpc.robot import Robot, load_robot
 from cfmpc.sim.log import RunLog
-from cfmpc.sim.overlay import OverlayStyle, PlanOverlay, draw_plan, heading_velocity, status_text
+from cfmpc.sim.metrics import heading_velocity
+from cfmpc.sim.overlay import OverlayStyle, PlanOverlay, draw_plan, status_text
 from cfmpc.sim.render import CameraView, OffscreenRenderer, RenderError, render_model
 
 __all__ = [

@@ -19,9 +19,11 @@ from typing import Any
 import numpy as np
 
 from cfmpc.config import Config
+from cfmpc.lie import yaw
 from cfmpc.robot import Robot
 from cfmpc.sim.keys import KeyCommands
-from cfmpc.sim.overlay import OverlayStyle, PlanOverlay, draw_plan, heading_velocity, status_text
+from cfmpc.sim.metrics import heading_velocity
+from cfmpc.sim.overlay import OverlayStyle, PlanOverlay, draw_plan, status_text
 from cfmpc.sim.types import LiveCommand, TickInfo
 
 __all__ = [
@@ -133,7 +135,7 @@ class InteractiveViewer:
     # ------------------------------------------------------------------ observer
     def _text(self, info: TickInfo) -> str:
         d = info.data
-        self._vel.append((info.t, heading_velocity(d.qpos, d.qvel)[0]))
+        self._vel.append((info.t, heading_velocity(d.qpos, d.qvel)))
         while self._vel and self._vel[0][0] <= info.t - _WINDOW:
             self._vel.popleft()
         meas = np.mean([v for _, v in self._vel], axis=0)
@@ -144,8 +146,7 @@ class InteractiveViewer:
     def __call__(self, info: TickInfo) -> None:
         """Draw the tick's plan and text, sync the window, pace, wait while paused."""
         q = info.q
-        x, y, z, w = (float(a) for a in q[3:7])
-        self._yaw = float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+        self._yaw = float(yaw(q[3:7]))
         self.last_text = self._text(info)
         if self._closed:
             return

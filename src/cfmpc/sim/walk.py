@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Any
 
 from cfmpc.config import Config
-from cfmpc.errors import CfmpcError
 from cfmpc.robot import Robot, load_robot
 from cfmpc.sim.log import LOG_FILE, META_FILE, RunLog, json_safe
 from cfmpc.sim.loop import simulate
@@ -25,7 +24,6 @@ from cfmpc.sim.types import ControllerLike, LiveInput, Push, TickCallback, TickO
 
 __all__ = [
     "ControllerFactory",
-    "ControllerUnavailableError",
     "WalkResult",
     "default_out_dir",
     "load_controller_factory",
@@ -37,19 +35,10 @@ ControllerFactory = Callable[[Robot, Config], ControllerLike]
 SUMMARY_FILE = "summary.json"
 
 
-class ControllerUnavailableError(CfmpcError):
-    """``cfmpc.controller.make_controller`` cannot be imported."""
-
-
 def load_controller_factory() -> ControllerFactory:
-    """``cfmpc.controller.make_controller``, imported now; raises ControllerUnavailableError."""
-    try:
-        from cfmpc.controller import make_controller
-    except (ImportError, AttributeError) as exc:
-        raise ControllerUnavailableError(
-            f"the MPC controller is not available yet (cfmpc.controller.make_controller: "
-            f"{type(exc).__name__}: {' '.join(str(exc).split())})"
-        ) from None
+    """``cfmpc.controller.make_controller`` (imported on first use: it pulls in CasADi)."""
+    from cfmpc.controller import make_controller
+
     return make_controller
 
 
