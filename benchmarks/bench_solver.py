@@ -279,8 +279,8 @@ def run(problem: Problem, options: SolverOptions, n: int, warmup: int, seed: int
     stats = []
     with Solver(problem, options) as s:
         for k in range(n + warmup):
-            s.set_x0(xk)
-            s.set_params(params)
+            s.data.set_x0(xk)
+            s.data.set_params(params)
             res = s.solve()
             s.shift()
             if k >= warmup:

@@ -71,6 +71,6 @@ def test_solver_runs_from_the_env_cache(monkeypatch, cache_dir):
     monkeypatch.setenv("CFMPC_CACHE_DIR", os.fspath(cache_dir))
     with Solver(two_phase_toy(), SolverOptions()) as s:
         assert s.compiled.path.parent == cache_dir
-        s.set_x0(X0)
-        s.set_params(PARAMS)
+        s.data.set_x0(X0)
+        s.data.set_params(PARAMS)
         assert s.solve().success  # the default budget of 3 iterations

@@ -33,8 +33,8 @@ def ipopt(problem, x0=X0, params=PARAMS, data=None):
 
 def make(problem, options, cache_dir, params=PARAMS, x0=X0):
     s = Solver(problem, options, cache_dir=cache_dir)
-    s.set_x0(x0)
-    s.set_params(params)
+    s.data.set_x0(x0)
+    s.data.set_params(params)
     return s
 
 
@@ -68,8 +68,8 @@ def test_new_parameters_give_the_new_solution(toy, cache_dir):
         first = s.solve()
         assert max_error(first, ipopt(toy)) < 1e-6
         new = {"a": np.array([[0.5], [1.0], [1.5], [2.0]]), "t": [1.2]}  # per stage in "a"
-        s.set_params(new)
-        s.set_x0([0.2, 0.0, -0.1, 0.1])
+        s.data.set_params(new)
+        s.data.set_x0([0.2, 0.0, -0.1, 0.1])
         res = s.solve()
         ref = ipopt(toy, x0=[0.2, 0.0, -0.1, 0.1], params=new)
         assert res.status == 0
@@ -96,7 +96,7 @@ def test_two_interleaved_solvers_equal_each_alone(toy, cache_dir):
         out = {k: [] for k in solvers}
         for k in order:
             s, x0 = solvers[k]
-            s.set_x0(x0)
+            s.data.set_x0(x0)
             out[k].append(np.concatenate(s.solve().x))
             x0 += 0.01
         return out
@@ -142,13 +142,13 @@ def test_weights_references_bounds_and_slacks_at_run_time(toy, cache_dir):
     data.set_slack_weights("a", "soft", l1=5.0, l2=2.0)
     ref = toy.solve_ipopt(X0, data)
     with make(toy, PLAIN, cache_dir) as s:
-        s.set_weights("a", "nl", 0.0)
-        s.set_weights("a", "track", [[1.0, 2.0]] * 4)
-        s.set_yref("b", "track", 0.4, stages=[1, 2])
-        s.set_constraint_bounds("b", "gnl", lower=-0.5, upper=0.5)
-        s.set_bounds("a", "u", "f", lower=-0.6, upper=0.6, stages=[0])
-        s.set_constraint_bounds("a", "soft", upper=-0.2)
-        s.set_slack_weights("a", "soft", l1=5.0, l2=2.0)
+        s.data.set_weight("a", "nl", 0.0)
+        s.data.set_weight("a", "track", [[1.0, 2.0]] * 4)
+        s.data.set_yref("b", "track", 0.4, stages=[1, 2])
+        s.data.set_constraint_bounds("b", "gnl", lower=-0.5, upper=0.5)
+        s.data.set_bounds("a", "u", "f", lower=-0.6, upper=0.6, stages=[0])
+        s.data.set_constraint_bounds("a", "soft", upper=-0.2)
+        s.data.set_slack_weights("a", "soft", l1=5.0, l2=2.0)
         res = s.solve()
         su = s.get("su")
     assert res.status == 0
@@ -172,7 +172,7 @@ def test_shift_and_warm_start(toy, cache_dir):
         np.testing.assert_array_equal(x[5], res.x[6])  # phase "b" shifts
         np.testing.assert_array_equal(x[7], res.x[8])  # last of "b" takes the terminal (same x)
         np.testing.assert_array_equal(x[8], res.x[8])  # terminal keeps
-        s.set_x0(res.x[1])
+        s.data.set_x0(res.x[1])
         again = s.solve()
         assert again.status == 0 and again.sqp_iter <= res.sqp_iter
         s.warm_start(res.x, res.u)
@@ -201,23 +201,23 @@ def test_cold_start_option(toy, cache_dir):
 def test_bad_inputs_raise_and_the_process_survives(toy, cache_dir):
     with make(toy, PLAIN, cache_dir) as s:
         bad = [
-            lambda: s.set_x0([0.0, 1.0]),
-            lambda: s.set_x0([0.0, np.nan, 0.0, 0.0]),
-            lambda: s.set_x0([0.0, np.inf, 0.0, 0.0]),
-            lambda: s.set_params("a", [np.nan]),
-            lambda: s.set_params("a", [1.0, 2.0]),
-            lambda: s.set_params("a", np.ones((3, 1))),  # 4 stages
-            lambda: s.set_params("nope", [1.0]),
-            lambda: s.set_params({"a": [1.0]}, [2.0]),
-            lambda: s.set_params("a", {"zz": 1.0}),
-            lambda: s.set_yref("a", "track", [1.0, 2.0, 3.0]),
-            lambda: s.set_yref("a", "nothing", 1.0),
-            lambda: s.set_weights("a", "track", [-1.0, 1.0]),
-            lambda: s.set_weights("a", "track", np.eye(3), full=True),
-            lambda: s.set_bounds("b", "x", "s", -1.0, 1.0),  # not bounded when compiled
-            lambda: s.set_bounds("a", "u", "f", lower=[2.0, 2.0], upper=[1.0, 1.0]),
-            lambda: s.set_constraint_bounds("a", "fmax", lower=2.0, upper=1.0),
-            lambda: s.set_slack_weights("a", "fmax", l1=1.0),  # not slacked
+            lambda: s.data.set_x0([0.0, 1.0]),
+            lambda: s.data.set_x0([0.0, np.nan, 0.0, 0.0]),
+            lambda: s.data.set_x0([0.0, np.inf, 0.0, 0.0]),
+            lambda: s.data.set_params("a", [np.nan]),
+            lambda: s.data.set_params("a", [1.0, 2.0]),
+            lambda: s.data.set_params("a", np.ones((3, 1))),  # 4 stages
+            lambda: s.data.set_params("nope", [1.0]),
+            lambda: s.data.set_params({"a": [1.0]}, [2.0]),
+            lambda: s.data.set_params("a", {"zz": 1.0}),
+            lambda: s.data.set_yref("a", "track", [1.0, 2.0, 3.0]),
+            lambda: s.data.set_yref("a", "nothing", 1.0),
+            lambda: s.data.set_weight("a", "track", [-1.0, 1.0]),
+            lambda: s.data.set_weight("a", "track", np.eye(3), full=True),
+            lambda: s.data.set_bounds("b", "x", "s", -1.0, 1.0),  # not bounded when compiled
+            lambda: s.data.set_bounds("a", "u", "f", lower=[2.0, 2.0], upper=[1.0, 1.0]),
+            lambda: s.data.set_constraint_bounds("a", "fmax", lower=2.0, upper=1.0),
+            lambda: s.data.set_slack_weights("a", "fmax", l1=1.0),  # not slacked
             lambda: s.set_initial_guess(x=[np.zeros(4)] * 3),
             lambda: s.get("zz"),
         ]
@@ -250,8 +250,8 @@ def test_open_and_inactive_bounds(toy, cache_dir, masked):
     ref = toy.solve_ipopt(X0, data)
     opts = PLAIN.replace(mask_open_bounds=masked)
     with make(toy, opts, cache_dir) as s:
-        s.set_bounds("a", "u", "f", lower=-np.inf)
-        s.set_constraint_bounds("a", "soft", lower=-np.inf, upper=np.inf, stages=[1, 2])
+        s.data.set_bounds("a", "u", "f", lower=-np.inf)
+        s.data.set_constraint_bounds("a", "soft", lower=-np.inf, upper=np.inf, stages=[1, 2])
         res = s.solve()
     assert res.status == 0 and max_error(res, ref) < 1e-6
 
@@ -264,9 +264,9 @@ def test_full_weight_blocks(toy, cache_dir):
     data.set_weight("a", "track", block, full=True)
     ref = toy.solve_ipopt(X0, data)
     with make(toy, PLAIN, cache_dir) as s:
-        s.set_weights("a", "track", block, full=True)
+        s.data.set_weight("a", "track", block, full=True)
         res = s.solve()
         assert res.status == 0 and max_error(res, ref) < 1e-6
-        s.set_weights("a", "track", [10.0, 5.0])  # back to diagonal: same as the default
+        s.data.set_weight("a", "track", [10.0, 5.0])  # back to diagonal: same as the default
         back = s.solve()
     assert max_error(back, ipopt(toy)) < 1e-6

@@ -223,7 +223,7 @@ class Controller:
         tick = self.references.tick(t, q, v, lin.jc, lin.sole_rot)
         self.writer.write(self.data, tick, wb_par, srb_par)
         self._x0[self.robot.nv:] = v
-        self.solver.set_x0(self._x0)
+        self.solver.data.set_x0(self._x0)
         if self._plan is None:
             self.solver.set_iterate(*self._initial_guess(q, v))
         else:

@@ -136,6 +136,7 @@ class ProblemData:
                     self.full_w[start + k] = m.default_weight()
         st0 = problem.stages[0]
         self.x0 = np.zeros(st0.nx)
+        self.x0_set = False  # a solve needs a measured x0 first
         # stage 0 leaves its x-box slacks out: the columns of the first model's slack layout
         # that stage 0 keeps
         m0 = st0.model
@@ -161,6 +162,7 @@ class ProblemData:
                     new.arrays[g][f] = a.copy()
         new.full_w = {k: v.copy() for k, v in self.full_w.items()}
         new.x0 = self.x0.copy()
+        new.x0_set = self.x0_set
         new._keep0 = self._keep0
         new.dirty = set(self.dirty)
         return new
@@ -245,19 +247,23 @@ class ProblemData:
                 f"problem '{self.problem.name}', field 'x0': non-finite value at element {bad}"
             )
         self.x0[:] = arr
+        self.x0_set = True
         self.dirty.update(("lbx", "ubx"))
 
-    def set_params(self, group: str, values: Any, stages: Any = None) -> None:
+    def set_params(self, group: str | Mapping[str, Any], values: Any = None,
+                   stages: Any = None) -> None:
         """Parameters of a phase: (np,) for all stages, (n, np) per stage, or a mapping
-        {block: (size,) | (n, size)} that updates only those blocks of the p layout.
-        Checked completely before anything is changed; non-finite values raise."""
-        self.apply(self.prepare_params(group, values, stages))
-
-    def set_params_many(self, values: Mapping[str, Any]) -> None:
-        """``{phase: values}`` for several phases at once, all checked before any is applied."""
-        if not isinstance(values, Mapping):
-            raise SolverError(f"problem '{self.problem.name}': expected {{phase: parameters}}")
-        self.apply([u for g, v in values.items() for u in self.prepare_params(g, v)])
+        {block: (size,) | (n, size)} that updates only those blocks of the p layout; or
+        ``set_params({phase: values, ...})`` for several phases. Checked completely before
+        anything is changed; non-finite values raise."""
+        if isinstance(group, Mapping):
+            if values is not None or stages is not None:
+                raise SolverError(
+                    f"problem '{self.problem.name}': set_params(dict) takes no values/stages"
+                )
+            self.apply([u for g, v in group.items() for u in self.prepare_params(g, v)])
+        else:
+            self.apply(self.prepare_params(group, values, stages))
 
     def prepare_params(
         self, group: str, values: Any, stages: Any = None

@@ -3,15 +3,15 @@
 A control tick is a handful of crossings into C that move whole arrays::
 
     with Solver(problem, SolverOptions()) as solver:
-        solver.set_x0(x_measured)
-        solver.set_params({"wb": P_wb, "srb": P_srb})   # per phase (n_stages, np) or (np,)
+        solver.data.set_x0(x_measured)
+        solver.data.set_params({"wb": P_wb, "srb": P_srb})  # per phase (n_stages, np) or (np,)
         res = solver.solve()                            # x, u per stage, status, timings
         solver.shift()                                  # warm start for the next tick
 
-Every run-time value lives in a :class:`~cfmpc.ocp.ProblemData` (one array per phase and
-field); setters check sizes against the layouts (SolverError naming problem, phase, field,
-block), and ``solve()`` sends only the changed fields, one C call per field for all stages.
-Bounds are on the constraint expressions and may be infinite (masked out of the QP).
+Every run-time value lives in ``solver.data``, a :class:`~cfmpc.ocp.ProblemData` (one array
+per phase and field); its setters check sizes against the layouts (SolverError naming problem,
+phase, field, block), and ``solve()`` sends only the changed fields, one C call per field
+for all stages. Bounds are on the constraint expressions and may be infinite (masked out of the QP).
 
 Shift (``shift()``): within each phase x_k <- x_{k+1} and u_k <- u_{k+1}; the last stage of a
 phase takes the first stage of the next phase when both models have equal x (resp. u) layouts,
@@ -182,7 +182,6 @@ class Solver:
                            if c in self._tab["iter_cols"]]
         self._guess_x: list[np.ndarray] | None = None
         self._guess_u: list[np.ndarray] | None = None
-        self._x0_set = False
         self._needs_guess = True
         self._max_iter = options.max_iter
 
@@ -293,59 +292,6 @@ class Solver:
         return self._handle
 
     # ------------------------------------------------------------------ data
-    def set_x0(self, x0: Any) -> None:
-        """Initial state (finite, size of the first stage's x layout)."""
-        self.data.set_x0(x0)
-        self._x0_set = True
-
-    def set_params(
-        self, group: str | Mapping[str, Any], values: Any = None, stages: Any = None
-    ) -> None:
-        """Parameters: ``set_params("wb", P)`` with P (np,) or (n_stages, np) or a block
-        mapping, or ``set_params({"wb": P_wb, "srb": P_srb})`` for several phases."""
-        if isinstance(group, Mapping):
-            if values is not None or stages is not None:
-                raise SolverError(
-                    f"problem '{self.problem.name}': set_params(dict) takes no values/stages"
-                )
-            self.data.set_params_many(group)
-        else:
-            self.data.set_params(group, values, stages)
-
-    def set_yref(self, group: str, term: str | None, value: Any, stages: Any = None) -> None:
-        """Reference of a cost term (see :meth:`ProblemData.set_yref`)."""
-        self.data.set_yref(group, term, value, stages)
-
-    def set_weights(
-        self, group: str, term: str | None, value: Any, stages: Any = None, *, full: bool = False
-    ) -> None:
-        """Weight of a cost term: diagonal by default, full block with ``full=True``."""
-        self.data.set_weight(group, term, value, stages, full=full)
-
-    def set_constraint_bounds(
-        self, group: str, block: str, lower: Any = None, upper: Any = None, stages: Any = None
-    ) -> None:
-        """Bounds of a constraint block on its expression (any solver form)."""
-        self.data.set_constraint_bounds(group, block, lower, upper, stages)
-
-    def set_bounds(
-        self,
-        group: str,
-        var: Literal["x", "u"],
-        block: str,
-        lower: Any = None,
-        upper: Any = None,
-        stages: Any = None,
-    ) -> None:
-        """Box bounds of a block of x or u (elements bounded in the compiled structure)."""
-        self.data.set_bounds(group, var, block, lower, upper, stages)
-
-    def set_slack_weights(
-        self, group: str, block: str, l1: Any = None, l2: Any = None, stages: Any = None
-    ) -> None:
-        """L1 / L2 penalties of a slacked constraint block."""
-        self.data.set_slack_weights(group, block, l1, l2, stages)
-
     def set_max_iter(self, max_iter: int) -> None:
         """Change the SQP iteration budget (1 .. options.max_iter, the size allocated)."""
         if (
@@ -392,7 +338,7 @@ class Solver:
         gx = self._check_traj(x, self._nx, "x")
         gu = self._check_traj(u, self._nu, "u")
         self._guess_x, self._guess_u = gx, gu
-        if self._x0_set or gx is not None:
+        if self.data.x0_set or gx is not None:
             self._apply_guess()
             self._needs_guess = False
 
@@ -498,8 +444,8 @@ class Solver:
     def solve(self) -> SolveResult:
         """Run one solve (SQP up to max_iter iterations, or one RTI iteration)."""
         t0 = time.perf_counter()
-        if not self._x0_set:
-            raise SolverError(f"problem '{self.problem.name}': set_x0 before solve")
+        if not self.data.x0_set:
+            raise SolverError(f"problem '{self.problem.name}': data.set_x0 before solve")
         self._flush()
         if self._needs_guess or not self.options.warm_start:
             self._apply_guess()
