@@ -38,6 +38,7 @@ from cfmpc.errors import ConfigError
 __all__ = [
     "FieldValueError",
     "Section",
+    "check_fields",
     "CostTerm",
     "require",
     "positive",
@@ -120,6 +121,8 @@ def _join(prefix: str, name: str) -> str:
 
 
 def _err(where: str, path: str, message: str) -> ConfigError:
+    if not where:  # check_fields: the caller adds the context
+        return FieldValueError(path, message)
     return ConfigError(f"{where}: {path or '<top level>'}: {message}")
 
 
@@ -299,6 +302,15 @@ def from_mapping(cls: type[T], mapping: Mapping[str, object], where: str, *, pre
         field, message = _field_of_message(cls, str(exc))
         raise _err(where, _join(prefix, field), message) from exc
     return obj
+
+
+def check_fields(obj: object) -> None:
+    """Check every init field of the dataclass instance ``obj`` against its annotation, as
+    :func:`from_mapping` does (for sections built directly in code); raises
+    :class:`FieldValueError` naming the field."""
+    hints = _hints(type(obj))
+    for name in _init_fields(type(obj)):
+        _convert(hints[name], getattr(obj, name), "", name)
 
 
 def _field_of_message(cls: type, message: str) -> tuple[str, str]:

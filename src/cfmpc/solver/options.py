@@ -25,16 +25,25 @@ The two adaptive strategies are not in acados v0.2.2; the glue runs them itself 
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields
-from typing import Any, Literal, get_args, get_origin, get_type_hints
+from typing import Any, Literal
+
+from cfmpc.configlib import FieldValueError, Section, check_fields, nonnegative, positive, require
 
 __all__ = ["SolverOptions"]
 
 
+#: Options that must be > 0.
+_POSITIVE = (
+    "adaptive_lm_mu0", "adaptive_lm_lam", "adaptive_lm_obj_scalar", "reg_epsilon",
+    "qp_tol_reduction_factor", "qp_tol_max", "tol_stat", "tol_eq", "tol_ineq", "tol_comp",
+    "qp_tol_stat", "qp_tol_eq", "qp_tol_ineq", "qp_tol_comp", "qp_mu0", "one_sided_margin",
+)
+
+
 @dataclass(frozen=True)
-class SolverOptions:
-    """Options of :class:`cfmpc.solver.Solver`; ``validate()`` raises ValueError naming the field.
+class SolverOptions(Section):
+    """Options of :class:`cfmpc.solver.Solver`; invalid values raise ValueError naming the field.
 
     nlp_solver: "SQP" (up to max_iter iterations, stops at tol_*) or "SQP_RTI" (one iteration
         per solve; max_iter and tol_* are not used).
@@ -122,84 +131,33 @@ class SolverOptions:
     suppress_stdout: bool = True
     one_sided_margin: float = 1e3
 
-    def __post_init__(self) -> None:
-        self.validate()
-
     # ------------------------------------------------------------------ checks
     def validate(self) -> None:
-        """Raise ValueError naming the first invalid field (type, allowed value or range)."""
-        hints = get_type_hints(type(self))
-        for f in fields(self):
-            value = getattr(self, f.name)
-            hint = hints[f.name]
-            if get_origin(hint) is Literal:
-                allowed = get_args(hint)
-                if value not in allowed:
-                    raise ValueError(
-                        f"SolverOptions.{f.name}: {value!r} is not one of {list(allowed)}"
-                    )
-            elif hint is bool:
-                if not isinstance(value, bool):
-                    raise ValueError(f"SolverOptions.{f.name}: expected a bool, got {value!r}")
-            elif hint is int:
-                if isinstance(value, bool) or not isinstance(value, int):
-                    raise ValueError(f"SolverOptions.{f.name}: expected an int, got {value!r}")
-            elif hint is float:
-                if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise ValueError(f"SolverOptions.{f.name}: expected a float, got {value!r}")
-                if not math.isfinite(value):
-                    raise ValueError(f"SolverOptions.{f.name}: must be finite, got {value!r}")
-        positive = (
-            "adaptive_lm_mu0",
-            "adaptive_lm_lam",
-            "adaptive_lm_obj_scalar",
-            "reg_epsilon",
-            "qp_tol_reduction_factor",
-            "qp_tol_max",
-            "tol_stat",
-            "tol_eq",
-            "tol_ineq",
-            "tol_comp",
-            "qp_tol_stat",
-            "qp_tol_eq",
-            "qp_tol_ineq",
-            "qp_tol_comp",
-            "qp_mu0",
-            "one_sided_margin",
-        )
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise ValueError(f"SolverOptions.{name}: must be > 0, got {getattr(self, name)}")
+        """Raise :class:`~cfmpc.configlib.FieldValueError` (a ValueError) naming the first
+        invalid field (type, allowed value or range)."""
+        check_fields(self)
+        for name in _POSITIVE:
+            positive(getattr(self, name), name)
         for name in ("levenberg_marquardt", "adaptive_lm_mu_min", "qp_tol_safety_factor"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"SolverOptions.{name}: must be >= 0, got {getattr(self, name)}")
-        if self.adaptive_lm_lam <= 1.0:
-            raise ValueError(
-                f"SolverOptions.adaptive_lm_lam: must be > 1, got {self.adaptive_lm_lam}"
-            )
-        if not 1 <= self.max_iter <= 1000:
-            raise ValueError(f"SolverOptions.max_iter: must be in 1..1000, got {self.max_iter}")
-        if self.qp_cond_n < 0:
-            raise ValueError(f"SolverOptions.qp_cond_n: must be >= 0 (0 = N), got {self.qp_cond_n}")
+            nonnegative(getattr(self, name), name)
+        require(self.adaptive_lm_lam > 1.0, "adaptive_lm_lam",
+                f"must be > 1, got {self.adaptive_lm_lam}")
+        require(1 <= self.max_iter <= 1000, "max_iter", f"must be in 1..1000, got {self.max_iter}")
+        require(self.qp_cond_n >= 0, "qp_cond_n", f"must be >= 0 (0 = N), got {self.qp_cond_n}")
         for name in ("qp_warm_start", "first_qp_warm_start"):
-            if getattr(self, name) not in (0, 1, 2):
-                raise ValueError(
-                    f"SolverOptions.{name}: must be 0, 1 or 2, got {getattr(self, name)}"
-                )
-        if not 1 <= self.qp_iter_max <= 10000:
-            raise ValueError(
-                f"SolverOptions.qp_iter_max: must be in 1..10000, got {self.qp_iter_max}"
-            )
-        if self.print_level < 0:
-            raise ValueError(f"SolverOptions.print_level: must be >= 0, got {self.print_level}")
+            require(getattr(self, name) in (0, 1, 2), name,
+                    f"must be 0, 1 or 2, got {getattr(self, name)}")
+        require(1 <= self.qp_iter_max <= 10000, "qp_iter_max",
+                f"must be in 1..10000, got {self.qp_iter_max}")
+        nonnegative(self.print_level, "print_level")
         if self.globalization != "fixed_step" and self.driven:
             which = ("adaptive_lm" if self.adaptive_lm else "mask_open_bounds"
                      if self.mask_open_bounds else "projection" if self.cfmpc_projection
                      else "qp_tol_strategy")
-            raise ValueError(
-                f"SolverOptions.{which}: runs in the glue-driven SQP, which takes full steps: "
-                "it needs globalization='fixed_step' (or projection='acados', "
-                "qp_tol_strategy='FIXED', adaptive_lm=false for merit_backtracking)"
+            raise FieldValueError(
+                which, "runs in the glue-driven SQP, which takes full steps: it needs "
+                "globalization='fixed_step' (or projection='acados', qp_tol_strategy='FIXED', "
+                "adaptive_lm=false for merit_backtracking)"
             )
 
     # ------------------------------------------------------------------ helpers
