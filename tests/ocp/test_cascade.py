@@ -9,6 +9,7 @@ import pytest
 from cfmpc.config import load_config
 from cfmpc.controller import Linearization, References, TermWriter
 from cfmpc.kinematics import SymbolicKinematics
+from cfmpc.ocp import solve_ipopt
 from cfmpc.ocp.cascade import build_models, build_problem
 from cfmpc.robot import load_robot
 
@@ -119,7 +120,7 @@ def test_standing_plan_with_ipopt_is_static(setup):
     data.set_x0(x0)
     xs = np.concatenate([np.zeros(12), vals["sole_position_body_left"],
                          vals["sole_position_body_right"]])
-    res = prob.solve_ipopt(x0, data, x_init=[x0] * 6 + [xs] * 6, tol=1e-8, max_iter=200)
+    res = solve_ipopt(prob, x0, data, x_init=[x0] * 6 + [xs] * 6, tol=1e-8, max_iter=200)
     assert res.success, res.status
     mg = robot.mass * np.linalg.norm(robot.gravity)
     for k in range(models.n_wb):

@@ -7,7 +7,16 @@ import numpy as np
 import pytest
 
 from cfmpc.errors import CfmpcError, ProblemError, SolverError
-from cfmpc.ocp import ConstraintBlock, CostTerm, Layout, Phase, Problem, SlackSpec, StageModel
+from cfmpc.ocp import (
+    ConstraintBlock,
+    CostTerm,
+    Layout,
+    Phase,
+    Problem,
+    SlackSpec,
+    StageModel,
+    solve_ipopt,
+)
 
 
 def models(nx_next: int = 2):
@@ -135,7 +144,7 @@ def test_ipopt_reference_solves_a_transition_problem():
     e = StageModel("e", x=b.x_layout)
     e.add_cost("s", e.x - 1.0, weight=2.0)
     prob = Problem("p3", [Phase(a, 3, 0.1), Phase(t, 1, 1.0), Phase(b, 2, 0.2)], e)
-    res = prob.solve_ipopt([0.0, 0.0], params={"a": [1.0]})
+    res = solve_ipopt(prob, [0.0, 0.0], params={"a": [1.0]})
     assert res.success
     assert [x.size for x in res.x] == [2, 2, 2, 2, 1, 1, 1] and res.u[3].size == 0
     # dynamics hold, the transition maps 2 -> 1

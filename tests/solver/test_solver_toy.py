@@ -7,6 +7,7 @@ import pytest
 from toy_problems import PARAMS, X0, max_error, two_phase_toy
 
 from cfmpc.errors import CfmpcError, SolverError
+from cfmpc.ocp import solve_ipopt
 from cfmpc.solver import Solver, SolverOptions
 
 TIGHT = dict(
@@ -26,7 +27,7 @@ PLAIN = SolverOptions(
 
 
 def ipopt(problem, x0=X0, params=PARAMS, data=None):
-    ref = problem.solve_ipopt(x0, data, params=params)
+    ref = solve_ipopt(problem, x0, data, params=params)
     assert ref.success, ref.status
     return ref
 
@@ -140,7 +141,7 @@ def test_weights_references_bounds_and_slacks_at_run_time(toy, cache_dir):
     data.set_bounds("a", "u", "f", lower=-0.6, upper=0.6, stages=[0])
     data.set_h_bounds("a", "soft", upper=-0.2)  # infeasible at stage 0 (x0 gives 0.2): slack
     data.set_slack_weights("a", "soft", l1=5.0, l2=2.0)
-    ref = toy.solve_ipopt(X0, data)
+    ref = solve_ipopt(toy, X0, data)
     with make(toy, PLAIN, cache_dir) as s:
         s.data.set_weight("a", "nl", 0.0)
         s.data.set_weight("a", "track", [[1.0, 2.0]] * 4)
@@ -247,7 +248,7 @@ def test_open_and_inactive_bounds(toy, cache_dir, masked):
     data.set_params("t", [0.8])
     data.set_bounds("a", "u", "f", lower=-np.inf)
     data.set_constraint_bounds("a", "soft", lower=-np.inf, upper=np.inf, stages=[1, 2])
-    ref = toy.solve_ipopt(X0, data)
+    ref = solve_ipopt(toy, X0, data)
     opts = PLAIN.replace(mask_open_bounds=masked)
     with make(toy, opts, cache_dir) as s:
         s.data.set_bounds("a", "u", "f", lower=-np.inf)
@@ -262,7 +263,7 @@ def test_full_weight_blocks(toy, cache_dir):
     data.set_params("a", [1.0])
     data.set_params("t", [0.8])
     data.set_weight("a", "track", block, full=True)
-    ref = toy.solve_ipopt(X0, data)
+    ref = solve_ipopt(toy, X0, data)
     with make(toy, PLAIN, cache_dir) as s:
         s.data.set_weight("a", "track", block, full=True)
         res = s.solve()

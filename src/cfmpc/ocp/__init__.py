@@ -3,11 +3,11 @@
 Build stage models with named layouts, cost terms and constraint blocks (each in the cheapest
 solver form its expression allows), chain them into phases and a terminal stage, and hand the
 :class:`Problem` to :class:`cfmpc.solver.Solver` (acados) or solve it with IPOPT via
-:meth:`Problem.solve_ipopt` for reference.
+:func:`solve_ipopt` for reference.
 """
 
 from cfmpc.ocp.data import FIELDS, ProblemData
-from cfmpc.ocp.ipopt import IpoptResult
+from cfmpc.ocp.ipopt import IpoptResult, solve_ipopt
 from cfmpc.ocp.layout import Layout
 from cfmpc.ocp.model import KINDS, ConstraintBlock, CostTerm, SlackSpec, StageModel
 from cfmpc.ocp.problem import Phase, Problem, StageInfo
@@ -24,5 +24,6 @@ __all__ = [
     "ProblemData",
     "StageInfo",
     "IpoptResult",
+    "solve_ipopt",
     "FIELDS",
 ]

@@ -8,13 +8,13 @@ terminal model (cost and constraints on x only). The initial state x0 fixes all 
 
 Stage cost: ``0.5 * (y - yref)^T W (y - yref)`` + slack penalties ``l1*s + 0.5*l2*s^2``
 (acados' NONLINEAR_LS convention). Run-time values live in :class:`~cfmpc.ocp.data.ProblemData`;
-:meth:`Problem.solve_ipopt` solves the same NLP with IPOPT as a reference.
+:func:`cfmpc.ocp.solve_ipopt` solves the same NLP with IPOPT as a reference.
 """
 
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -26,7 +26,6 @@ from cfmpc.ocp.model import KINDS, StageModel
 
 if TYPE_CHECKING:
     from cfmpc.ocp.data import ProblemData
-    from cfmpc.ocp.ipopt import IpoptResult
 
 __all__ = ["Phase", "Problem", "StageInfo"]
 
@@ -258,24 +257,6 @@ class Problem:
         from cfmpc.ocp.data import ProblemData
 
         return ProblemData(self)
-
-    def solve_ipopt(
-        self,
-        x0: Any,
-        data: ProblemData | None = None,
-        *,
-        params: Mapping[str, Any] | None = None,
-        x_init: Sequence[Any] | None = None,
-        u_init: Sequence[Any] | None = None,
-        tol: float = 1e-12,
-        max_iter: int = 500,
-        print_level: int = 0,
-    ) -> IpoptResult:
-        """Solve the full NLP with IPOPT for reference (:func:`cfmpc.ocp.ipopt.solve_ipopt`)."""
-        from cfmpc.ocp.ipopt import solve_ipopt
-
-        return solve_ipopt(self, x0, data, params=params, x_init=x_init, u_init=u_init,
-                           tol=tol, max_iter=max_iter, print_level=print_level)
 
     def __repr__(self) -> str:
         parts = ", ".join(f"{ph.label}x{ph.n_stages}" for ph in self.phases)

@@ -11,7 +11,7 @@ import casadi as ca
 import numpy as np
 
 from cfmpc.ocp.terms.base import Build, ConstraintSpec, CostSpec, WeightSpec
-from cfmpc.ocp.terms.wb import SIDES, _slack, base_pose_residual, cone_spec, fz_spec
+from cfmpc.ocp.terms.wb import SIDES, _slack, base_pose_spec, base_vel_spec, cone_spec, fz_spec
 
 __all__ = ["SRB_COSTS", "SRB_CONSTRAINTS", "foot_world_height"]
 
@@ -26,21 +26,8 @@ def foot_world_height(b: Build) -> ca.SX:
 
 
 SRB_COSTS: tuple[CostSpec, ...] = (
-    CostSpec(
-        "base_pose",
-        (WeightSpec("base_pose", (0, 0, 50, 10, 10, 1), (6,),
-                    "W_qb base position / orientation (x, y, z world; roll, pitch, yaw) "
-                    "(1/m^2, 1/rad^2)"),),
-        lambda b: base_pose_residual(b.model.X["dq_base"], b["R0"]),
-        reference=lambda t, r: t.pose[r],
-    ),
-    CostSpec(
-        "base_vel",
-        (WeightSpec("base_vel", (40, 40, 10, 10, 10, 1), (6,),
-                    "W_vb base velocity (vx, vy, vz, wx, wy, wz) (s^2/m^2, s^2/rad^2)"),),
-        lambda b: b.model.X["v_base"],
-        reference=lambda t, r: t.vel_ref[r],
-    ),
+    base_pose_spec("W_qb"),
+    base_vel_spec("W_vb"),
     CostSpec(
         "foot_pos_xy",
         (WeightSpec("foot_pos_xy", (100, 100), (2,), "W_p foot position in the base frame, x "

@@ -12,7 +12,8 @@ import numpy as np
 
 from cfmpc.ocp.terms.base import JOINTS, Build, ConstraintSpec, CostSpec, WeightSpec
 
-__all__ = ["WB_COSTS", "WB_CONSTRAINTS", "SIDES", "base_pose_residual"]
+__all__ = ["WB_COSTS", "WB_CONSTRAINTS", "SIDES", "base_pose_residual", "base_pose_spec",
+           "base_vel_spec"]
 
 SIDES = ("left", "right")
 _INF = np.inf
@@ -44,15 +45,32 @@ def _foot_vel_weight(tick, rows, w):
     return out
 
 
-WB_COSTS: tuple[CostSpec, ...] = (
-    CostSpec(
+def base_pose_spec(symbol: str) -> CostSpec:
+    """The base pose cost (weight ``symbol`` of Table I) on the pose residual, to tick.pose."""
+    return CostSpec(
         "base_pose",
         (WeightSpec("base_pose", (0, 0, 50, 10, 10, 1), (6,),
-                    "W_q base position / orientation (x, y, z world; roll, pitch, yaw) "
+                    f"{symbol} base position / orientation (x, y, z world; roll, pitch, yaw) "
                     "(1/m^2, 1/rad^2)"),),
         lambda b: base_pose_residual(b.model.X["dq_base"], b["R0"]),
         reference=lambda t, r: t.pose[r],
-    ),
+    )
+
+
+def base_vel_spec(symbol: str) -> CostSpec:
+    """The base velocity cost (weight ``symbol`` of Table I) on v_base, to tick.vel_ref."""
+    return CostSpec(
+        "base_vel",
+        (WeightSpec("base_vel", (40, 40, 10, 10, 10, 1), (6,),
+                    f"{symbol} base velocity (vx, vy, vz, wx, wy, wz) in the base frame "
+                    "(s^2/m^2, s^2/rad^2)"),),
+        lambda b: b.model.X["v_base"],
+        reference=lambda t, r: t.vel_ref[r],
+    )
+
+
+WB_COSTS: tuple[CostSpec, ...] = (
+    base_pose_spec("W_q"),
     CostSpec(
         "joint_pos",
         (WeightSpec("joint_pos", (1e-8,), (JOINTS,),
@@ -62,14 +80,7 @@ WB_COSTS: tuple[CostSpec, ...] = (
         reference=lambda t, r: np.broadcast_to(t.joint_pos_ref, (r.stop - r.start,
                                                                  t.joint_pos_ref.size)),
     ),
-    CostSpec(
-        "base_vel",
-        (WeightSpec("base_vel", (40, 40, 10, 10, 10, 1), (6,),
-                    "W_v base velocity (vx, vy, vz, wx, wy, wz) in the base frame "
-                    "(s^2/m^2, s^2/rad^2)"),),
-        lambda b: b.model.X["v_base"],
-        reference=lambda t, r: t.vel_ref[r],
-    ),
+    base_vel_spec("W_v"),
     CostSpec(
         "joint_vel",
         (WeightSpec("joint_vel", (0.05,), (JOINTS,),

@@ -47,30 +47,50 @@ ocp_nlp_memory *cfmpc_nlp_mem(cfmpc_solver *s)
 static int sp_rows(const int *sp) { return sp ? sp[0] : 0; }
 static int sp_cols(const int *sp) { return sp ? sp[1] : 0; }
 
+/* The symbols of one casadi-generated function `name` (its entry point `name``suffix`). */
+typedef struct {
+    void *fn;
+    casadi_work_t work;
+    casadi_sparsity_t spi, spo;
+    casadi_n_t n_in, n_out;
+} casadi_syms;
+
+static int find_casadi(cfmpc_solver *s, const char *name, const char *suffix, int stage,
+                       casadi_syms *c, char *err, int errlen)
+{
+    char sym[512];
+    snprintf(sym, sizeof sym, "%s%s", name, suffix);
+    c->fn = dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_work", name);
+    c->work = (casadi_work_t)dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_sparsity_in", name);
+    c->spi = (casadi_sparsity_t)dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_sparsity_out", name);
+    c->spo = (casadi_sparsity_t)dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_n_in", name);
+    c->n_in = (casadi_n_t)dlsym(s->dl, sym);
+    snprintf(sym, sizeof sym, "%s_n_out", name);
+    c->n_out = (casadi_n_t)dlsym(s->dl, sym);
+    if (!c->fn || !c->work || !c->spi || !c->spo || !c->n_in || !c->n_out) {
+        cfmpc_set_err(err, errlen, "stage %d: function '%s' not found in the generated library",
+                      stage, name);
+        return -1;
+    }
+    return 0;
+}
+
 /* Loads one generated casadi function (symbol `name`, wrapper `name`_cfmpc) for a stage and
  * checks its signature: inputs (x, u[, z], p), outputs rows/cols as expected. */
 static external_function_param_casadi *load_fun(cfmpc_solver *s, const char *name, int kind,
                                                 int stage, int nx1, char *err, int errlen)
 {
-    char sym[512];
     const int nx = DIM(s, nx, stage), nu = DIM(s, nu, stage), np = DIM(s, np, stage);
-    snprintf(sym, sizeof sym, "%s_cfmpc", name);
-    casadi_fun_t fn = (casadi_fun_t)dlsym(s->dl, sym);
-    snprintf(sym, sizeof sym, "%s_work", name);
-    casadi_work_t work = (casadi_work_t)dlsym(s->dl, sym);
-    snprintf(sym, sizeof sym, "%s_sparsity_in", name);
-    casadi_sparsity_t spi = (casadi_sparsity_t)dlsym(s->dl, sym);
-    snprintf(sym, sizeof sym, "%s_sparsity_out", name);
-    casadi_sparsity_t spo = (casadi_sparsity_t)dlsym(s->dl, sym);
-    snprintf(sym, sizeof sym, "%s_n_in", name);
-    casadi_n_t n_in = (casadi_n_t)dlsym(s->dl, sym);
-    snprintf(sym, sizeof sym, "%s_n_out", name);
-    casadi_n_t n_out = (casadi_n_t)dlsym(s->dl, sym);
-    if (!fn || !work || !spi || !spo || !n_in || !n_out) {
-        cfmpc_set_err(err, errlen, "stage %d: function '%s' not found in the generated library",
-                      stage, name);
-        return NULL;
-    }
+    casadi_syms c;
+    if (find_casadi(s, name, "_cfmpc", stage, &c, err, errlen)) return NULL;
+    casadi_fun_t fn = (casadi_fun_t)c.fn;
+    casadi_work_t work = c.work;
+    casadi_sparsity_t spi = c.spi, spo = c.spo;
+    casadi_n_t n_in = c.n_in, n_out = c.n_out;
     const bool dyn = (kind == FUN_DYN || kind == FUN_DYN_JAC);
     const int want_in = dyn ? 3 : 4;
     const int want_out = (kind == FUN_DYN || kind == FUN_Y || kind == FUN_H) ? 1
@@ -130,24 +150,12 @@ static external_function_param_casadi *load_fun(cfmpc_solver *s, const char *nam
 static int load_bnd(cfmpc_solver *s, const char *name, int stage, char *err, int errlen,
                     int sizes[4])
 {
-    char sym[512];
-    snprintf(sym, sizeof sym, "%s", name);
-    void *fn = dlsym(s->dl, sym);
-    snprintf(sym, sizeof sym, "%s_work", name);
-    casadi_work_t work = (casadi_work_t)dlsym(s->dl, sym);
-    snprintf(sym, sizeof sym, "%s_sparsity_in", name);
-    casadi_sparsity_t spi = (casadi_sparsity_t)dlsym(s->dl, sym);
-    snprintf(sym, sizeof sym, "%s_sparsity_out", name);
-    casadi_sparsity_t spo = (casadi_sparsity_t)dlsym(s->dl, sym);
-    snprintf(sym, sizeof sym, "%s_n_in", name);
-    casadi_n_t n_in = (casadi_n_t)dlsym(s->dl, sym);
-    snprintf(sym, sizeof sym, "%s_n_out", name);
-    casadi_n_t n_out = (casadi_n_t)dlsym(s->dl, sym);
-    if (!fn || !work || !spi || !spo || !n_in || !n_out) {
-        cfmpc_set_err(err, errlen, "stage %d: function '%s' not found in the generated library",
-                      stage, name);
-        return -1;
-    }
+    casadi_syms c;
+    if (find_casadi(s, name, "", stage, &c, err, errlen)) return -1;
+    void *fn = c.fn;
+    casadi_work_t work = c.work;
+    casadi_sparsity_t spi = c.spi, spo = c.spo;
+    casadi_n_t n_in = c.n_in, n_out = c.n_out;
     if (n_in() != 1 || n_out() != 5) {
         cfmpc_set_err(err, errlen, "stage %d: function '%s' has %d inputs/%d outputs, expected 1/5",
                       stage, name, n_in(), n_out());
