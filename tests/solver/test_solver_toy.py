@@ -9,6 +9,7 @@ from toy_problems import PARAMS, X0, max_error, two_phase_toy
 from cfmpc.errors import CfmpcError, SolverError
 from cfmpc.ocp import solve_ipopt
 from cfmpc.solver import Solver, SolverOptions
+from cfmpc.solver.solver import ITER_COLUMNS
 
 TIGHT = dict(
     max_iter=60,
@@ -271,3 +272,34 @@ def test_full_weight_blocks(toy, cache_dir):
         s.data.set_weight("a", "track", [10.0, 5.0])  # back to diagonal: same as the default
         back = s.solve()
     assert max_error(back, ipopt(toy)) < 1e-6
+
+
+def _qp_warm_starts(res):
+    """The warm start of each QP of a solve (a converged last row has no QP)."""
+    it = res.iterations
+    return it[it[:, ITER_COLUMNS.index("qp_iter")] > 0, ITER_COLUMNS.index("qp_warm_start")]
+
+
+def test_qp_warm_start_policy_after_creation_and_dual_reset(toy, cache_dir):
+    """qp_warm_start = 2 starts from the primal only (1) while the duals are no valid interior
+    point (after creation and after reset_duals), dual warm starts (2) afterwards; the first
+    QP of a solve is capped by first_qp_warm_start."""
+    opts = SolverOptions(**{**TIGHT, "max_iter": 4}, qp_warm_start=2, first_qp_warm_start=2)
+    with make(toy, opts, cache_dir) as s:
+        ws = _qp_warm_starts(s.solve())
+        assert ws.size >= 2 and ws[0] == 1 and np.all(ws[1:] == 2), ws
+        s.data.set_x0(X0 * 0.9)  # a new problem: the next solve needs a QP
+        ws = _qp_warm_starts(s.solve())
+        assert ws.size >= 1 and np.all(ws == 2), ws
+        s.reset_duals()
+        s.data.set_x0(X0)
+        res = s.solve()
+        ws = _qp_warm_starts(res)
+        assert ws.size >= 2 and ws[0] == 1 and np.all(ws[1:] == 2), ws
+        assert res.success and np.all(res.iterations[:, ITER_COLUMNS.index("qp_status")] == 0)
+    for change, first in (({"first_qp_warm_start": 1}, 1), ({"warm_start_first_qp": False}, 0)):
+        with make(toy, opts.replace(**change), cache_dir) as s:
+            s.solve()
+            s.data.set_x0(X0 * 0.9)
+            ws = _qp_warm_starts(s.solve())
+            assert ws[0] == first and np.all(ws[1:] == 2), (change, ws)
