@@ -93,3 +93,28 @@ def test_set_command_reaches_the_references(robot):
     controller.set_command(cfg_target.vx, cfg_target.vy, cfg_target.wz)
     ref = tb.sampler.sample(0.25)
     assert ref.base_vel[0, 0] == cfg_target.vx and ref.base_yaw[-1] == 0
+
+
+def test_warm_start_is_the_previous_plan_moved_in_time(robot):
+    cfg = load_config()
+    for shift in (True, False):
+        ctl = Controller(robot, cfg.replace_dotted({"controller.warm_start_shift": shift}))
+        q, v = robot.q_stand.copy(), np.zeros(robot.nv)
+        assert ctl.step(0.0, q, v).ok
+        _, _, xs, us = ctl._plan
+        x, u = ctl._time_shifted(0.01)  # 10 ms later: half a WB node, a tenth of an SRB node
+        n_wb, n_srb = ctl.n_wb, ctl.n_srb
+        f_wb, f_srb = (0.01 / ctl.models.dt_wb, 0.01 / ctl.models.dt_srb) if shift else (0, 0)
+        views = {name: (flat, sl, rows) for name, flat, sl, rows in ctl._predicted_views}
+        got = {name: {"x_flat": x, "u_flat": u}[flat][sl].reshape(rows, -1)
+               for name, (flat, sl, rows) in views.items()}
+        for k in range(n_wb):
+            np.testing.assert_allclose(got["x_wb"][k], xs[k] + f_wb * (xs[k + 1] - xs[k]))
+        np.testing.assert_array_equal(got["x_wb"][n_wb], xs[n_wb])  # a phase's last node keeps
+        for k in range(n_wb - 1):
+            np.testing.assert_allclose(got["u_wb"][k], us[k] + f_wb * (us[k + 1] - us[k]))
+        s0 = n_wb + 1  # the SRB phase's first stage
+        for j in range(n_srb):
+            np.testing.assert_allclose(got["x_srb"][j],
+                                       xs[s0 + j] + f_srb * (xs[s0 + j + 1] - xs[s0 + j]))
+        np.testing.assert_array_equal(ctl._plan_x, np.concatenate(xs))  # the plan is untouched

@@ -12,8 +12,10 @@ from cfmpc.robot import load_robot
 
 # the same QP step: one SQP iteration from the same iterate, its QP solved to a tight
 # tolerance from a cold start (the QP is strictly convex after PROJECT, so the step is unique;
-# over several SQP iterations its ill-conditioning lets round-off grow beyond 1e-6)
-TIGHT = {
+# over several SQP iterations its ill-conditioning lets round-off grow beyond 1e-6); HPIPM
+# from acados' default barrier start (qp_mu0 = 1): from the walk's 10, a cold QP solved to 1e-8
+# can end in a min-step on such a state
+TIGHT = {"solver.qp_mu0": 1.0,
     "solver.max_iter": 1, "solver.qp_tol_strategy": "FIXED", "solver.qp_iter_max": 200,
     "solver.qp_tol_stat": 1e-8, "solver.qp_tol_eq": 1e-8, "solver.qp_tol_ineq": 1e-8,
     "solver.qp_tol_comp": 1e-8, "solver.qp_warm_start": 0, "solver.first_qp_warm_start": 0,

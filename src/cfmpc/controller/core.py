@@ -38,7 +38,7 @@ from cfmpc.lie import integrate, quat_matrix, rechart_rotations
 from cfmpc.ocp.cascade import build_models, build_problem
 from cfmpc.robot import Robot
 from cfmpc.solver import Solver
-from cfmpc.solver.solver import Timing
+from cfmpc.solver.solver import ITER_COLUMNS, Timing
 
 __all__ = ["Controller", "make_controller"]
 
@@ -106,6 +106,8 @@ class Controller:
             self._predicted_views += [
                 ("x_srb", "x_flat", slice(x0s, x0s + (n_srb + 1) * nx_s), n_srb + 1),
                 ("u_srb", "u_flat", slice(u0s, u0s + n_srb * nu_s), n_srb)]
+        self._phase_dt = {"x_wb": self.models.dt_wb, "u_wb": self.models.dt_wb,
+                          "x_srb": self.models.dt_srb, "u_srb": self.models.dt_srb}
         self.reset(0.0, robot.q_stand, np.zeros(nv))
 
     # ------------------------------------------------------------------ helpers
@@ -119,12 +121,27 @@ class Controller:
         xs = [x_wb if st.nx == x_wb.size else x_srb for st in self.problem.stages]
         return np.concatenate(xs), np.zeros(sum(st.nu for st in self.problem.stages))
 
-    def _recharted_guess(self, q: np.ndarray, R_new: np.ndarray) -> np.ndarray:
-        """The previous plan's states re-expressed around q (rotation R_new; cfmpc.lie.rechart,
-        batched over the stages), concatenated."""
+    def _time_shifted(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """The previous plan's (x, u) at the nodes of a horizon starting at t (s): each phase's
+        node values linearly interpolated at t - t_plan after them (the last node of a phase
+        keeps its value), concatenated copies."""
+        assert self._plan is not None
+        x, u = self._plan_x.copy(), self._plan_u.copy()
+        if not self.cfg.controller.warm_start_shift:
+            return x, u
+        shift = t - self._plan[0]
+        flats = {"x_flat": x, "u_flat": u}
+        for name, flat, sl, rows in self._predicted_views:
+            f = min(max(shift / self._phase_dt[name], 0.0), 1.0)
+            a = flats[flat][sl].reshape(rows, -1)
+            a[:-1] += f * (a[1:] - a[:-1])
+        return x, u
+
+    def _recharted_guess(self, x: np.ndarray, q: np.ndarray, R_new: np.ndarray) -> np.ndarray:
+        """States x of the previous plan (concatenated, modified in place) re-expressed around
+        q (rotation R_new; cfmpc.lie.rechart, batched over the stages)."""
         assert self._plan is not None
         _, q_old, _, _ = self._plan
-        x = self._plan_x.copy()
         R_old = self._plan_R
         pos, rot = self._x_pos, self._x_rot
         x[pos] = (x[pos] @ R_old.T + (q_old[:3] - q[:3])) @ R_new
@@ -193,7 +210,6 @@ class Controller:
         self._plan: tuple[float, np.ndarray, list[np.ndarray], list[np.ndarray]] | None = None
         self._plan_x = self._plan_u = np.zeros(0)
         self._plan_R = np.eye(3)
-        self._solved = False
         self._step_ema: float | None = None
         self._delay = 0.0
         self.failures = self.fallbacks = 0
@@ -228,8 +244,8 @@ class Controller:
             self.solver.set_iterate(*self._initial_guess(q, v))
         else:
             # the solver's iterate u is the last solution's (sent again after a failed solve)
-            self.solver.set_iterate(self._recharted_guess(q, tick.R0),
-                                    None if self._solved else self._plan_u)
+            x_guess, u_guess = self._time_shifted(t)
+            self.solver.set_iterate(self._recharted_guess(x_guess, q, tick.R0), u_guess)
         t_prep = time.perf_counter()
         try:
             res = self.solver.solve()
@@ -239,7 +255,6 @@ class Controller:
         t_solve = time.perf_counter()
         ok = res is not None and res.status in (0, 2) and bool(
             np.all(np.isfinite(self.solver.last_u)))
-        self._solved = ok
         fallback = None
         if ok:
             tau = res.u[0][: self.robot.nj].copy()
@@ -272,7 +287,7 @@ class Controller:
                          for name, flat, sl, rows in self._predicted_views}
         qp_iter = np.full(self.cfg.solver.max_iter, np.nan)
         if res is not None:
-            qp_iter[: res.iterations.shape[0]] = res.iterations[:, 5]
+            qp_iter[: res.iterations.shape[0]] = res.iterations[:, ITER_COLUMNS.index("qp_iter")]
         return TickResult(
             tau=tau, ok=ok, status=int(res.status) if res is not None else -1,
             sqp_iter=int(res.sqp_iter) if res is not None else 0,
