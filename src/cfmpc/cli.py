@@ -562,10 +562,18 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
         description="Run one walk per grid point and repeat, appending one CSV row per finished "
         "run; rerunning the same command skips the runs already in the file. Presets: "
         "sqp-iters (solver.max_iter 1..10), alpha (horizon.alpha 0.1..0.9, horizon.n 10), dt "
-        "(horizon.dt_wb 0.010..0.040 s by 1 ms, horizon.dt_srb = 5 dt_wb). Exit 0 when every "
-        "run is recorded, 1 if some crashed, 2 for bad arguments, 130 when interrupted.",
+        "(horizon.dt_wb 0.010..0.040 s by 1 ms, horizon.dt_srb = 5 dt_wb), alpha-fixed-T "
+        "(alpha 0.1..1.0 at T = 0.6 s), horizon-length (T 0.2..1.2 s at alpha 0.5), "
+        "alpha-diagonal (Fig. 3 with T recorded); --list shows their grids. Points whose "
+        "derived values fail a condition are left out, printed and recorded (status invalid). "
+        "Exit 0 when every run is recorded, 1 if some crashed, 2 for bad arguments, 130 when "
+        "interrupted.",
     )
-    p.add_argument("preset", nargs="?", help="sqp-iters | alpha | dt (see --list)")
+    p.add_argument(
+        "preset",
+        nargs="?",
+        help="sqp-iters | alpha | dt | alpha-fixed-T | horizon-length | alpha-diagonal (--list)",
+    )
     p.add_argument(
         "--grid",
         action="append",
@@ -579,6 +587,23 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
         default=[],
         metavar="KEY=FACTOR*SOURCE",
         help="derived key set at every point, e.g. horizon.dt_srb=5*horizon.dt_wb",
+    )
+    p.add_argument(
+        "--derive",
+        action="append",
+        default=[],
+        metavar="KEY=EXPR",
+        help="value computed at every point from swept values, sweep variables (names without "
+        "a dot, e.g. T) and config keys, e.g. 'horizon.dt_srb=(T - N_wb*horizon.dt_wb) / N_srb'; "
+        "a KEY without a dot is a variable recorded in params only",
+    )
+    p.add_argument(
+        "--require",
+        action="append",
+        default=[],
+        metavar="EXPR",
+        help="condition every point must meet, e.g. 'horizon.dt_srb >= horizon.dt_wb'; points "
+        "that fail are left out and recorded as status invalid",
     )
     p.add_argument(
         "--repeats",

@@ -16,8 +16,11 @@ base_hash           SHA-256 of the sweep's fixed config (before the point and th
 problem_hash        hash of the config sections the compiled problem depends on
 status              ``ok``; ``fell``; ``failed`` (the controller gave up after
                     ``controller.max_consecutive_failures`` failed solves); ``error`` (the run
-                    raised, or the walk stopped on a controller exception)
-error               ``Type: message`` or the walk's stop reason (one line), else empty
+                    raised, or the walk stopped on a controller exception); ``invalid`` (a
+                    point the sweep's conditions left out: never run, one row per point with
+                    no repeat or seed and ``config_hash`` = ``base_hash``)
+error               ``Type: message``, the walk's stop reason or why the point was left out
+                    (one line), else empty
 fell, fall_time_s   the robot fell (bool), when (s)
 fall_reason         text from the walk summary
 duration_s          simulated time actually run (s)
@@ -78,6 +81,7 @@ __all__ = [
     "swept_keys",
     "SettingStats",
     "aggregate",
+    "aggregate_cells",
 ]
 
 #: Every column of a results file, in file order.
@@ -422,7 +426,9 @@ class SettingStats:
     single run; ``None`` without data); ``realtime_capable``: mean over repeats of
     ``solve_ms_mean`` < ``period_ms``; ``shared_max``: largest ``shared_workers`` marker of
     its runs; ``fell``: any repeat fell (or its controller gave up).
-    Rows with ``status = error`` are counted in ``n_error`` and left out of the statistics.
+    Rows with ``status = error`` are counted in ``n_error``, rows with ``status = invalid``
+    (points left out, never run) in ``n_invalid`` with their reasons in ``invalid``; neither
+    enters the statistics.
     """
 
     key: str
@@ -431,11 +437,13 @@ class SettingStats:
     n: int = 0
     n_error: int = 0
     n_fell: int = 0
+    n_invalid: int = 0
     period_ms: float | None = None
     shared_max: int | None = None
     mean: dict[str, float | None] = field(default_factory=dict)
     std: dict[str, float | None] = field(default_factory=dict)
     errors: list[str] = field(default_factory=list)
+    invalid: list[str] = field(default_factory=list)
 
     @property
     def fell(self) -> bool:
@@ -460,13 +468,36 @@ def _stats(values: Sequence[float]) -> tuple[float | None, float | None]:
     return mean, math.sqrt(var)
 
 
+def _setting(key: str, x: float, series: str, group: Sequence[Mapping[str, Any]]) -> SettingStats:
+    """The statistics of one setting's rows."""
+    st = SettingStats(key=key, x=x, series=series)
+    good = [r for r in group if r.get("status") not in ("error", "invalid")]
+    st.n = len(good)
+    st.n_error = sum(1 for r in group if r.get("status") == "error")
+    st.n_invalid = sum(1 for r in group if r.get("status") == "invalid")
+    st.n_fell = sum(1 for r in good if r.get("fell") or r.get("status") == "failed")
+    st.errors = [str(r.get("error")) for r in group if r.get("status") == "error"]
+    st.invalid = [str(r.get("error")) for r in group if r.get("status") == "invalid"]
+    periods = [p for p in (_number(r.get("control_period_ms")) for r in group) if p]
+    st.period_ms = periods[0] if periods else None
+    shared = [int(r["shared_workers"]) for r in good if r.get("shared_workers")]
+    st.shared_max = max(shared) if shared else None
+    for col, _ in METRICS:
+        vals = [v for v in (_number(r.get(col)) for r in good) if v is not None]
+        st.mean[col], st.std[col] = _stats(vals)
+    return st
+
+
 def aggregate(rows: Iterable[Mapping[str, Any]], key: str) -> list[SettingStats]:
     """Statistics per (series, value of ``key``) over the rows that swept ``key``.
 
-    Rows are first reduced with :func:`latest_rows`. Sorted by series, then value.
+    Rows are first reduced with :func:`latest_rows`. A series is a combination of the other
+    swept values, plus the sweep name when several sweeps swept ``key`` and the fixed config
+    when several differ. Sorted by series, then value.
     """
     rows = [r for r in latest_rows(rows) if key in _axes(r)]
     bases = {r.get("base_hash") for r in rows}
+    sweeps = {r.get("sweep") for r in rows}
     groups: dict[tuple[str, float], list[dict[str, Any]]] = {}
     for r in rows:
         params = r.get("params") or {}
@@ -474,23 +505,23 @@ def aggregate(rows: Iterable[Mapping[str, Any]], key: str) -> list[SettingStats]
         if x is None:
             continue
         others = [f"{a}={params.get(a)}" for a in _axes(r) if a != key]
+        if len(sweeps) > 1:
+            others.insert(0, str(r.get("sweep") or ""))
         if len(bases) > 1:
             others.append(f"config {str(r.get('base_hash') or '')[:8]}")
         groups.setdefault((", ".join(others), x), []).append(r)
-    out = []
-    for (series, x), group in sorted(groups.items()):
-        st = SettingStats(key=key, x=x, series=series)
-        good = [r for r in group if r.get("status") != "error"]
-        st.n = len(good)
-        st.n_error = len(group) - len(good)
-        st.n_fell = sum(1 for r in good if r.get("fell") or r.get("status") == "failed")
-        st.errors = [str(r.get("error")) for r in group if r.get("status") == "error"]
-        periods = [p for p in (_number(r.get("control_period_ms")) for r in group) if p]
-        st.period_ms = periods[0] if periods else None
-        shared = [int(r["shared_workers"]) for r in good if r.get("shared_workers")]
-        st.shared_max = max(shared) if shared else None
-        for col, _ in METRICS:
-            vals = [v for v in (_number(r.get(col)) for r in good) if v is not None]
-            st.mean[col], st.std[col] = _stats(vals)
-        out.append(st)
-    return out
+    return [_setting(key, x, series, group) for (series, x), group in sorted(groups.items())]
+
+
+def aggregate_cells(
+    rows: Iterable[Mapping[str, Any]], x_key: str, y_key: str
+) -> dict[tuple[float, float], SettingStats]:
+    """Statistics per (value of ``x_key``, value of ``y_key``) over the rows whose ``params``
+    hold both (swept, variable or derived values), for 2-D maps; latest rows only."""
+    groups: dict[tuple[float, float], list[dict[str, Any]]] = {}
+    for r in latest_rows(rows):
+        params = r.get("params") or {}
+        x, y = _number(params.get(x_key)), _number(params.get(y_key))
+        if x is not None and y is not None:
+            groups.setdefault((x, y), []).append(r)
+    return {xy: _setting(x_key, xy[0], f"{y_key}={xy[1]:g}", g) for xy, g in groups.items()}

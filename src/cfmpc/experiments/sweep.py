@@ -18,6 +18,24 @@ Presets (:data:`PRESETS`):
   (Fig. 4). A 1 ms grid, because the values the paper's text reports (unstable below 15 ms,
   smallest height error at ~21 ms, falls above 37 ms) lie on a 1 ms grid and on none of the
   2 ms grid from 10 ms; ``--grid horizon.dt_wb=0.010:0.040:0.002`` keeps the link and halves it.
+* ``alpha-fixed-T``: model composition at a fixed horizon length: ``horizon.alpha`` 0.1..1.0
+  with N = 10, ``dt_wb`` = 0.02 s and ``dt_srb`` derived so that ``T = N_wb dt_wb + N_srb
+  dt_srb`` = 0.6 s (the sweep variable ``T``; ``--grid T=...`` makes it the alpha x T map).
+  Points with ``dt_srb < dt_wb`` and alpha = 1 (no SRB step to absorb T) are left out.
+* ``horizon-length``: horizon length at a fixed composition: ``T`` 0.2..1.2 s at alpha = 0.5,
+  N = 10, ``dt_wb = T / (N_wb + 5 N_srb)``, ``dt_srb = 5 dt_wb``.
+* ``alpha-diagonal``: the paper's Fig. 3 (dt_wb = 0.02 s, dt_srb = 0.1 s fixed) with alpha = 1
+  added and ``T`` recorded: alpha and T change together.
+
+Derived values (:class:`Derived`, ``--derive KEY=EXPR``) are expressions
+(:mod:`cfmpc.experiments.sweep_expr`) of swept values, sweep variables, earlier derived values
+and the base config, evaluated at every point in order, e.g.
+``horizon.dt_srb = (T - N_wb*horizon.dt_wb) / N_srb``. A dotted key is a config key set in the
+run config; a name without a dot is a *sweep variable* (``T``, ``N_wb``), only recorded in the
+row's ``params``: an axis over a variable (``--grid T=0.3,0.6``) sweeps something that is not a
+config key. Conditions (:class:`Require`, ``--require EXPR``) leave a point out when they fail
+or when a derived value has no finite value there (alpha = 1: division by zero); a left-out
+point is printed, never run, and recorded as one row with ``status = invalid`` and the reason.
 
 Each run is one walk (``walk_fn(cfg) -> summary``, default :func:`default_walk`: the config's
 target speed and duration, paper 0.3 m/s for 5 s, at ``controller.rate_hz`` with
@@ -80,6 +98,7 @@ from cfmpc.experiments.results import (
     row_key,
     summary_columns,
 )
+from cfmpc.experiments.sweep_expr import EvaluationError, Expr, parse_expr
 from cfmpc.progress import Progress
 
 __all__ = [
@@ -89,6 +108,9 @@ __all__ = [
     "PRESETS",
     "Link",
     "Axis",
+    "Derived",
+    "Require",
+    "LeftOut",
     "SweepSpec",
     "RunTask",
     "SweepReport",
@@ -97,6 +119,8 @@ __all__ = [
     "PrebuildFn",
     "parse_grid",
     "parse_link",
+    "parse_derived",
+    "left_out_points",
     "build_spec",
     "build_base_config",
     "expand_runs",
@@ -157,13 +181,55 @@ class Axis:
 
 
 @dataclasses.dataclass(frozen=True)
+class Derived:
+    """A value derived at every point: ``key = expr`` (units of ``key``).
+
+    A dotted ``key`` is a config key set in the run config; a name without a dot is a sweep
+    variable, only recorded in the row's ``params`` (e.g. the horizon length ``T``, s).
+    """
+
+    key: str
+    expr: Expr
+
+
+@dataclasses.dataclass(frozen=True)
+class Require:
+    """A condition every point must meet; a point that fails it is left out with ``reason``."""
+
+    expr: Expr
+    reason: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class LeftOut:
+    """A point the sweep does not run: its values (as far as they could be derived) and why."""
+
+    params: Mapping[str, Any]
+    reason: str
+    axes: tuple[str, ...] = ()
+
+    def label(self) -> str:
+        """Short text: ``key=value ...`` of the swept values (of every value without axes)."""
+        keys = self.axes or tuple(self.params)
+        return " ".join(f"{k.split('.')[-1]}={self.params.get(k)}" for k in keys)
+
+
+@dataclasses.dataclass(frozen=True)
 class SweepSpec:
-    """Axes (cartesian product) plus fixed dotted overrides; ``name`` labels rows and folders."""
+    """Axes (cartesian product) plus fixed dotted overrides; ``name`` labels rows and folders.
+
+    ``variables``: sweep variables with a fixed value (names without a dot, e.g. ``T`` in s),
+    recorded in ``params`` and read by ``derived``; ``derived``: values computed in order at
+    every point; ``requires``: conditions that leave a point out when they fail.
+    """
 
     name: str
     axes: tuple[Axis, ...]
     fixed: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     description: str = ""
+    variables: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    derived: tuple[Derived, ...] = ()
+    requires: tuple[Require, ...] = ()
 
     @property
     def keys(self) -> tuple[str, ...]:
@@ -172,20 +238,99 @@ class SweepSpec:
 
     @property
     def linked_keys(self) -> tuple[str, ...]:
-        """The keys set through links."""
-        return tuple(link.key for a in self.axes for link in a.links)
+        """The keys set through links and derived values."""
+        links = tuple(link.key for a in self.axes for link in a.links)
+        return links + tuple(d.key for d in self.derived)
 
-    def points(self) -> list[dict[str, Any]]:
-        """Every point: swept values and linked values, as dotted overrides."""
-        out = []
+    def points(self, base: Config | None = None) -> list[dict[str, Any]]:
+        """Every point to run: swept, variable, linked and derived values (see
+        :meth:`split_points`)."""
+        return self.split_points(base)[0]
+
+    def split_points(
+        self, base: Config | None = None
+    ) -> tuple[list[dict[str, Any]], list[LeftOut]]:
+        """(points to run, points left out). Expressions read config keys that no point sets
+        from ``base`` (default: the built-in config with :attr:`fixed` applied)."""
+        cfg = base if base is not None else _default_base(self.fixed)
+        run: list[dict[str, Any]] = []
+        left: list[LeftOut] = []
         for combo in itertools.product(*(a.values for a in self.axes)):
             point: dict[str, Any] = {}
             for axis, value in zip(self.axes, combo, strict=True):
                 point[axis.key] = value
                 for link in axis.links:
                     point[link.key] = link.value(value)
-            out.append(point)
-        return out
+            point.update(self.variables)
+            reason = self._derive(point, cfg)
+            if reason is None:
+                run.append(point)
+            else:
+                left.append(LeftOut(point, reason, self.keys))
+        return run, left
+
+    def _derive(self, point: dict[str, Any], cfg: Config) -> str | None:
+        """Fill the derived values into ``point``; the reason to leave it out, or None."""
+        env = _Env(point, cfg)
+        failed: dict[str, str] = {}
+        for d in self.derived:
+            bad = next((failed[n] for n in d.expr.names if n in failed), None)
+            if bad is not None:
+                failed[d.key] = bad
+                continue
+            try:
+                point[d.key] = _derived_value(d.key, d.expr.evaluate(env))
+            except EvaluationError as exc:
+                failed[d.key] = f"{d.key} = {exc}"
+        for req in self.requires:
+            if any(n in failed for n in req.expr.names):
+                continue
+            try:
+                ok = req.expr.evaluate(env)
+            except EvaluationError as exc:
+                return f"condition {exc}"
+            if not ok:
+                values = ", ".join(f"{n} = {env[n]:.6g}" for n in req.expr.names)
+                text = f"{req.expr.text} fails ({values})"
+                return f"{req.reason}: {text}" if req.reason else text
+        return next(iter(failed.values()), None)
+
+
+class _Env(Mapping[str, Any]):
+    """Names of an expression: the point's values first, then dotted keys of the config."""
+
+    def __init__(self, point: Mapping[str, Any], cfg: Config) -> None:
+        self.point, self.cfg = point, cfg
+
+    def __getitem__(self, name: str) -> Any:
+        if name in self.point:
+            return self.point[name]
+        if "." not in name:
+            raise KeyError(name)
+        node: Any = self.cfg
+        for part in name.split("."):
+            node = getattr(node, part)
+        return node
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.point)
+
+    def __len__(self) -> int:
+        return len(self.point)
+
+
+def _default_base(fixed: Mapping[str, Any]) -> Config:
+    return Config().replace_dotted(dict(fixed), "sweep fixed keys")
+
+
+def _derived_value(key: str, value: float | bool) -> Any:
+    """A derived value as stored: ints kept, floats to 15 significant digits (so 0.1 - 1e-17
+    is written 0.1; an error of at most 5e-16 relative), bools rejected."""
+    if isinstance(value, bool):
+        raise EvaluationError(f"{key}: a condition, not a number (use --require)")
+    if isinstance(value, int):
+        return value
+    return float(f"{value:.15g}") + 0.0
 
 
 def _clean(value: Any) -> Any:
@@ -198,6 +343,20 @@ def _frange(start: float, stop: float, step: float) -> list[float]:
     n = math.floor((stop - start) / step + 1e-9) + 1
     return [_clean(start + i * step) for i in range(max(n, 0))]
 
+
+def _derived(key: str, text: str) -> Derived:
+    return Derived(key, parse_expr(text, f"preset {key}"))
+
+
+def _require(text: str, reason: str) -> Require:
+    return Require(parse_expr(text, "preset condition"), reason)
+
+
+#: The horizon split as sweep variables: N_wb and N_srb (-), as :class:`cfmpc.config.HorizonConfig`.
+_SPLIT = (
+    _derived("N_wb", "round(horizon.n*horizon.alpha)"),
+    _derived("N_srb", "horizon.n - N_wb"),
+)
 
 PRESETS: dict[str, SweepSpec] = {
     "sqp-iters": SweepSpec(
@@ -223,6 +382,44 @@ PRESETS: dict[str, SweepSpec] = {
         ),
         {},
         "Fig. 4: horizon.dt_wb = 0.010..0.040 s (1 ms steps), horizon.dt_srb = 5 dt_wb",
+    ),
+    "alpha-fixed-T": SweepSpec(
+        "alpha-fixed-T",
+        (Axis("horizon.alpha", tuple(_frange(0.1, 1.0, 0.1))),),
+        {"horizon.n": 10, "horizon.dt_wb": 0.02},
+        "composition at fixed horizon length: horizon.alpha = 0.1..1.0, horizon.n = 10, "
+        "dt_wb = 0.02 s, dt_srb derived so that T = N_wb dt_wb + N_srb dt_srb = 0.6 s; left out: "
+        "dt_srb < dt_wb, and alpha = 1 (no SRB step: T = N dt_wb); --grid T=... for the map",
+        variables={"T": 0.6},
+        derived=(*_SPLIT, _derived("horizon.dt_srb", "(T - N_wb*horizon.dt_wb) / N_srb")),
+        requires=(
+            _require(
+                "horizon.alpha < 1",
+                "alpha = 1 has no SRB stage, so T = N dt_wb whatever dt_srb (the WB-only point "
+                "is in preset alpha-diagonal)",
+            ),
+            _require("horizon.dt_srb >= horizon.dt_wb", "the SRB step would be shorter than dt_wb"),
+        ),
+    ),
+    "horizon-length": SweepSpec(
+        "horizon-length",
+        (Axis("T", tuple(_frange(0.2, 1.2, 0.1))),),
+        {"horizon.n": 10, "horizon.alpha": 0.5},
+        "horizon length at fixed composition: T = 0.2..1.2 s, horizon.alpha = 0.5, "
+        "horizon.n = 10, dt_wb = T / (N_wb + 5 N_srb), dt_srb = 5 dt_wb",
+        derived=(
+            *_SPLIT,
+            _derived("horizon.dt_wb", "T / (N_wb + 5*N_srb)"),
+            _derived("horizon.dt_srb", "5*horizon.dt_wb"),
+        ),
+    ),
+    "alpha-diagonal": SweepSpec(
+        "alpha-diagonal",
+        (Axis("horizon.alpha", tuple(_frange(0.1, 1.0, 0.1))),),
+        {"horizon.n": 10, "horizon.dt_wb": 0.02, "horizon.dt_srb": 0.1},
+        "the paper's Fig. 3 as it varies T too: horizon.alpha = 0.1..1.0, horizon.n = 10, "
+        "dt_wb = 0.02 s, dt_srb = 0.1 s, T = N_wb dt_wb + N_srb dt_srb (0.92..0.2 s) recorded",
+        derived=(*_SPLIT, _derived("T", "N_wb*horizon.dt_wb + N_srb*horizon.dt_srb")),
     ),
 }
 
@@ -287,16 +484,37 @@ def parse_link(item: str) -> Link:
     return Link(key, factor, source)
 
 
+def parse_derived(item: str) -> Derived:
+    """A derived value from ``KEY=EXPR`` (``--derive``), e.g.
+    ``horizon.dt_srb=(T - N_wb*horizon.dt_wb) / N_srb``."""
+    where = f"--derive {item}"
+    key, sep, text = item.partition("=")
+    key = key.strip()
+    if not sep or not key or not text.strip():
+        raise ConfigError(f"{where}: expected KEY=EXPRESSION")
+    return Derived(key, parse_expr(text, f"--derive {key}"))
+
+
+def _is_variable(key: str) -> bool:
+    """A sweep variable: a name without a dot (every config leaf is ``section.key``)."""
+    return "." not in key
+
+
 def build_spec(
     preset: str | None = None,
     grids: Sequence[str | Axis] = (),
     links: Sequence[str | Link] = (),
+    derived: Sequence[str | Derived] = (),
+    requires: Sequence[str | Require] = (),
 ) -> SweepSpec:
-    """A preset, extended or changed by ``--grid`` axes and ``--link`` links.
+    """A preset, extended or changed by ``--grid`` axes, ``--link`` links, ``--derive`` values
+    and ``--require`` conditions.
 
     A grid on a key the preset already sweeps replaces its values (links are kept); a grid on
-    a key the preset fixes replaces the fixed value; other grids add axes (cartesian product).
-    Keys are checked against the config schema; errors name the key.
+    a key (or sweep variable) the preset fixes replaces the fixed value; other grids add axes
+    (cartesian product). A ``--derive`` of a key the preset derives replaces its expression;
+    others are appended (evaluated after the preset's). Keys are checked against the config
+    schema and names in expressions must be known; errors name the flag and key.
     """
     if preset is not None and preset not in PRESETS:
         known = ", ".join(PRESETS)
@@ -304,11 +522,16 @@ def build_spec(
     base = PRESETS[preset] if preset else SweepSpec("", ())
     axes = list(base.axes)
     fixed = dict(base.fixed)
+    variables = dict(base.variables)
+    derives = list(base.derived)
     extra: list[str] = []
     seen: set[str] = set()
     for item in grids:
         axis = item if isinstance(item, Axis) else parse_grid(item)
-        _check_key(axis.key, f"--grid {axis.key}")
+        if not _is_variable(axis.key):
+            _check_key(axis.key, f"--grid {axis.key}")
+        elif not axis.key.isidentifier():
+            raise ConfigError(f"--grid {axis.key}: not a config key nor a variable name")
         if axis.key in seen:
             raise ConfigError(f"--grid {axis.key}: key given twice")
         seen.add(axis.key)
@@ -317,11 +540,17 @@ def build_spec(
             raise ConfigError(
                 f"--grid {axis.key}: linked to {linked[axis.key]} by the sweep; sweep the source"
             )
+        made = {d.key: d.expr.text for d in derives}
+        if axis.key in made:
+            raise ConfigError(
+                f"--grid {axis.key}: derived by the sweep ({axis.key} = {made[axis.key]})"
+            )
         index = next((i for i, a in enumerate(axes) if a.key == axis.key), None)
         if index is not None:
             axes[index] = dataclasses.replace(axes[index], values=axis.values)
         else:
             fixed.pop(axis.key, None)
+            variables.pop(axis.key, None)
             axes.append(Axis(axis.key, axis.values, axis.links))
             extra.append(axis.key)
     for item in links:
@@ -330,20 +559,81 @@ def build_spec(
         index = next((i for i, a in enumerate(axes) if a.key == link.source), None)
         if index is None:
             raise ConfigError(f"--link {link.key}: source {link.source} is not a swept key")
-        if link.key in {a.key for a in axes} or link.key in {
-            lk.key for a in axes for lk in a.links
-        }:
-            raise ConfigError(f"--link {link.key}: key is already swept or linked")
+        if (
+            link.key in {a.key for a in axes}
+            or link.key in {lk.key for a in axes for lk in a.links}
+            or link.key in {d.key for d in derives}
+        ):
+            raise ConfigError(f"--link {link.key}: key is already swept, linked or derived")
         if not all(_is_number(v) for v in axes[index].values):
             raise ConfigError(f"--link {link.key}: source {link.source} has non-numeric values")
         axes[index] = dataclasses.replace(axes[index], links=(*axes[index].links, link))
         fixed.pop(link.key, None)
+    for item in derived:
+        d = item if isinstance(item, Derived) else parse_derived(item)
+        where = f"--derive {d.key}"
+        if _is_variable(d.key):
+            if not d.key.isidentifier():
+                raise ConfigError(f"{where}: not a config key nor a variable name")
+        else:
+            _check_key(d.key, where)
+        if d.key in {a.key for a in axes} or d.key in {lk.key for a in axes for lk in a.links}:
+            raise ConfigError(f"{where}: key is already swept or linked")
+        if d.key in variables:
+            raise ConfigError(f"{where}: {d.key} is a fixed sweep variable; sweep it or drop it")
+        index = next((i for i, old in enumerate(derives) if old.key == d.key), None)
+        if index is not None:
+            derives[index] = d
+        else:
+            derives.append(d)
+        fixed.pop(d.key, None)
+    reqs = list(base.requires) + [
+        r if isinstance(r, Require) else Require(parse_expr(r, f"--require {r}")) for r in requires
+    ]
     if not axes:
         raise ConfigError(
             f"sweep: nothing to sweep: give a preset ({', '.join(PRESETS)}) or --grid KEY=VALUES"
         )
+    _check_names(axes, variables, derives, reqs)
     name = "+".join(([base.name] if base.name else []) + extra) or "+".join(a.key for a in axes)
-    return SweepSpec(name, tuple(axes), fixed, base.description)
+    return SweepSpec(
+        name, tuple(axes), fixed, base.description, variables, tuple(derives), tuple(reqs)
+    )
+
+
+def _check_names(
+    axes: Sequence[Axis],
+    variables: Mapping[str, Any],
+    derives: Sequence[Derived],
+    requires: Sequence[Require],
+) -> None:
+    """Every name an expression reads is known when it is read; every variable is used."""
+    known = {a.key for a in axes} | {lk.key for a in axes for lk in a.links} | set(variables)
+    later = {d.key for d in derives}
+    used: set[str] = set()
+    steps = [(f"--derive {d.key}", d.expr, d.key) for d in derives]
+    steps += [(f"--require {r.expr.text}", r.expr, None) for r in requires]
+    for where, expr, key in steps:
+        for name in expr.names:
+            used.add(name)
+            if name in known:
+                continue
+            if name in later:
+                raise ConfigError(f"{where}: reads {name}, which is derived after it")
+            if _is_variable(name):
+                names = sorted(n for n in known if _is_variable(n))
+                hint = f" (known: {', '.join(names)})" if names else ""
+                raise ConfigError(f"{where}: unknown sweep variable {name!r}{hint}")
+            _check_key(name, f"{where}: {name}")
+        if key is not None:
+            known.add(key)
+            later.discard(key)
+    for name in [a.key for a in axes] + list(variables):
+        if _is_variable(name) and name not in used:
+            raise ConfigError(
+                f"--grid {name}: not a config key (no dot) and no derived value or condition "
+                "reads it"
+            )
 
 
 def _check_key(key: str, where: str) -> None:
@@ -391,6 +681,10 @@ def build_base_config(
     for key in user:
         if key in swept:
             raise ConfigError(f"--set {key}: the key is swept; drop it from --set or the grid")
+        if _is_variable(key) and key in spec.variables:
+            raise ConfigError(
+                f"--set {key}: a sweep variable, not a config key; use --grid {key}=VALUE"
+            )
     if repeats > 1 and "sim.seed" in swept:
         raise ConfigError("--grid sim.seed: with --repeats the seed is set per repeat")
     overrides: dict[str, Any] = {**spec.fixed, "controller.realtime": False, **user}
@@ -468,15 +762,18 @@ def expand_runs(spec: SweepSpec, base: Config, repeats: int = 1) -> list[RunTask
     """Every run of the sweep: points x repeats, ``sim.seed = base seed + repeat``.
 
     Every run config is validated here, so a point the config rejects (for example an alpha
-    that does not split ``horizon.n`` into an integer) fails the sweep before any run.
+    that does not split ``horizon.n`` into an integer) fails the sweep before any run. Points
+    that the spec's conditions leave out are not runs (:func:`left_out_points`); sweep
+    variables (names without a dot) go to ``params`` only, not to the config.
     """
     base_hash = config_hash(base)
     seed0 = base.sim.seed
     tasks = []
-    for point in spec.points():
+    for point in spec.points(base):
         text = ", ".join(f"{k}={v}" for k, v in point.items())
+        config_keys = {k: v for k, v in point.items() if not _is_variable(k)}
         for r in range(repeats):
-            overrides = {**point, "sim.seed": seed0 + r}
+            overrides = {**config_keys, "sim.seed": seed0 + r}
             cfg = base.replace_dotted(overrides, f"sweep point {text}")
             tasks.append(
                 RunTask(
@@ -494,6 +791,27 @@ def expand_runs(spec: SweepSpec, base: Config, repeats: int = 1) -> list[RunTask
                 )
             )
     return tasks
+
+
+def left_out_points(spec: SweepSpec, base: Config) -> list[LeftOut]:
+    """The points of the sweep that its conditions leave out (never run), with the reasons."""
+    return spec.split_points(base)[1]
+
+
+def _left_out_row(spec: SweepSpec, base_hash: str, point: LeftOut) -> dict[str, Any]:
+    """The results row of a left-out point: ``status = invalid``, the reason in ``error``; no
+    repeat, no seed, and the base config's hash (the point has no run config)."""
+    return {
+        "sweep": spec.name,
+        "axes": ";".join(spec.keys),
+        "params": dict(point.params),
+        "config_hash": base_hash,
+        "base_hash": base_hash,
+        "status": "invalid",
+        "error": _one_line(f"left out: {point.reason}"),
+        "host": socket.gethostname(),
+        "finished_at": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
 
 
 def results_path(out: str | Path) -> Path:
@@ -903,6 +1221,7 @@ class SweepReport:
     engine: str = "inline"
     jobs: int = 1
     prebuilt: int = 0
+    left_out: list[LeftOut] = dataclasses.field(default_factory=list)
 
     @property
     def errors(self) -> int:
@@ -989,8 +1308,10 @@ def run_sweep(
     ``$CFMPC_CACHE_DIR`` or ``~/.cache/cfmpc``), exported to every run as ``CFMPC_CACHE_DIR``;
     runs_dir: host ledger of the shared-machine marker (default a per-user temp folder);
     log_dir: keep each default walk's log in ``log_dir/<config_hash[:16]>`` (default: not
-    kept); retry_errors: rerun runs whose latest row is an error. Raises :class:`SweepInterrupted`
-    (a KeyboardInterrupt) when interrupted; the finished runs stay in the file.
+    kept); retry_errors: rerun runs whose latest row is an error. Points the spec leaves out
+    are not run: each gets one ``status = invalid`` row (once) and is listed in
+    ``report.left_out``. Raises :class:`SweepInterrupted` (a KeyboardInterrupt) when
+    interrupted; the finished runs stay in the file.
     """
     stream = stream if stream is not None else sys.stderr
     if walk_fn is None:
@@ -999,10 +1320,17 @@ def run_sweep(
     if jobs < 1:
         raise ConfigError(f"--jobs: must be >= 1, got {jobs}")
     tasks = expand_runs(spec, base, repeats)
+    left = left_out_points(spec, base)
     path = results_path(out)
     with ResultsWriter(path, retry_errors=retry_errors) as writer:
         pending = [t for t in tasks if t.key not in writer.done]
         report = SweepReport(path, total=len(tasks), skipped=len(tasks) - len(pending))
+        report.left_out = left
+        base_hash = config_hash(base)
+        for point in left:
+            row = _left_out_row(spec, base_hash, point)
+            if row_key(row) not in writer.done:
+                writer.append(row)
         if writer.missing_columns and progress:
             stream.write(
                 f"{path}: older header without {', '.join(writer.missing_columns)}; "
@@ -1080,10 +1408,18 @@ def _write_base_config(folder: Path, base: Config) -> None:
 
 
 def describe_presets() -> str:
-    """One line per preset: name, runs, description."""
-    return "\n".join(
-        f"  {name:<10} {len(s.points()):3d} points  {s.description}" for name, s in PRESETS.items()
-    )
+    """Per preset: name, points (and left out), description; then its sweep variables,
+    derived values and conditions, indented."""
+    width = max(len(name) for name in PRESETS)
+    lines = []
+    for name, spec in PRESETS.items():
+        run, left = spec.split_points()
+        count = f"{len(run):3d} points" + (f" (+{len(left)} left out)" if left else "")
+        lines.append(f"  {name:<{width}} {count}  {spec.description}")
+        lines += [f"  {'':<{width}}   {k} = {v!r}" for k, v in spec.variables.items()]
+        lines += [f"  {'':<{width}}   {d.key} = {d.expr.text}" for d in spec.derived]
+        lines += [f"  {'':<{width}}   require {r.expr.text}" for r in spec.requires]
+    return "\n".join(lines)
 
 
 def _table(rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> list[str]:
@@ -1098,6 +1434,9 @@ def _table(rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> list[str]:
             f"  {key:>18}  runs  solve mean [ms]  RT  height err [m]  vel err [m/s]  fell  error"
         )
         for st in stats:
+            if st.n + st.n_error == 0 and st.n_invalid:
+                lines.append(f"  {st.x:>18g}  {st.invalid[0]}")
+                continue
             solve, h, v = (st.mean.get(c) for c in _TABLE_COLS)
             lines.append(
                 f"  {st.x:>18g}  {st.n + st.n_error:4d}  {_f(solve, '15.2f')}  "
@@ -1115,6 +1454,13 @@ def _f(x: float | None, spec: str) -> str:
     return format(x, spec) if x is not None else "n/a".rjust(width)
 
 
+def _print_left_out(left: Sequence[LeftOut], stream: TextIO) -> None:
+    if left:
+        print(f"  {len(left)} points left out (not run; rows with status invalid):", file=stream)
+    for lo in left:
+        print(f"    {lo.label()}: {lo.reason}", file=stream)
+
+
 def cli_sweep(args: Any, stream: TextIO | None = None) -> int:
     """Body of ``cfmpc sweep`` (argparse namespace from :func:`cfmpc.cli.build_parser`).
 
@@ -1125,34 +1471,43 @@ def cli_sweep(args: Any, stream: TextIO | None = None) -> int:
     if args.list:
         print("presets:\n" + describe_presets(), file=out_stream)
         return 0
-    spec = build_spec(args.preset, args.grid, args.link)
+    spec = build_spec(
+        args.preset,
+        args.grid,
+        args.link,
+        getattr(args, "derive", ()) or (),
+        getattr(args, "require", ()) or (),
+    )
     base = build_base_config(
         spec, args.config, args.set, duration=args.duration, vx=args.vx, repeats=args.repeats
     )
     out = Path(args.out) if args.out else Path("out") / f"sweep-{spec.name}"
     path = results_path(out)
     walk_fn = load_walk_fn(args.walk) if args.walk else None
+    n_points, left = len(spec.points(base)), left_out_points(spec, base)
     if args.dry_run:
         tasks, pending = plan_sweep(
             spec, base, out, repeats=args.repeats, retry_errors=args.retry_errors
         )
         print(
-            f"cfmpc sweep {spec.name}: {len(tasks)} runs ({len(spec.points())} points x "
+            f"cfmpc sweep {spec.name}: {len(tasks)} runs ({n_points} points x "
             f"{args.repeats} repeats), {len(tasks) - len(pending)} already in {path}, "
             f"{len(pending)} to run, {len({t.problem_hash for t in tasks})} distinct problems",
             file=out_stream,
         )
+        _print_left_out(left, out_stream)
         for t in pending:
             print(f"  {t.label()}  seed {t.seed}  config {t.config_hash[:12]}", file=out_stream)
         return 0
     h = base.horizon
     print(
-        f"cfmpc sweep {spec.name}: {len(spec.points())} points x {args.repeats} repeats over "
+        f"cfmpc sweep {spec.name}: {n_points} points x {args.repeats} repeats over "
         f"{', '.join(spec.keys)}; walks of {base.sim.duration:g} s at vx {base.target.vx:g} m/s, "
         f"{base.controller.rate_hz:g} Hz (realtime {'on' if base.controller.realtime else 'off'}),"
         f" N {h.n}, {base.solver.max_iter} SQP iters unless swept -> {path}",
         file=out_stream,
     )
+    _print_left_out(left, out_stream)
     report = run_sweep(
         spec,
         base,
@@ -1169,6 +1524,7 @@ def cli_sweep(args: Any, stream: TextIO | None = None) -> int:
     from cfmpc.experiments.results import latest_rows
 
     keys = {t.key for t in expand_runs(spec, base, args.repeats)}
+    keys |= {row_key(_left_out_row(spec, config_hash(base), lo)) for lo in left}
     mine = [r for r in latest_rows(read_rows(path)) if row_key(r) in keys] if path.exists() else []
     errors = sum(1 for r in mine if r.get("status") == "error")
     ran = ", ".join(f"{v} {k}" for k, v in sorted(report.status.items())) or "nothing to run"
