@@ -665,11 +665,21 @@ def _add_plot(sub: argparse._SubParsersAction) -> None:
         help="draw sweep figures (paper Figs. 2-4) from a results file",
         description="One PNG per swept key: solve time (real-time limit), NLP cost, height and "
         "velocity error vs the swept value, mean +- std over repeats, real-time-capable "
-        "settings green, falls as red crosses.",
+        "settings green, falls as red crosses; several files are drawn together (one series "
+        "per sweep). --map X,Y instead draws one 2-D map of falls and velocity error over two "
+        "keys of params (e.g. horizon.alpha,T), with --overlay files drawn as lines on it.",
     )
-    p.add_argument("results", help="results CSV written by cfmpc sweep")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: the CSV's folder)")
+    p.add_argument("results", nargs="+", help="results CSV(s) written by cfmpc sweep")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: the first CSV's folder)")
     p.add_argument("--key", action="append", default=[], help="only this swept key (repeatable)")
+    p.add_argument("--map", metavar="X,Y", help="draw the 2-D map over these two params keys")
+    p.add_argument(
+        "--overlay",
+        action="append",
+        default=[],
+        metavar="CSV",
+        help="with --map: another results file drawn on the map as a line (repeatable)",
+    )
     p.set_defaults(func=cmd_plot)
 
 

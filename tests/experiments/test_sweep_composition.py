@@ -1,6 +1,6 @@
 """Composition vs horizon length (issue #13): the presets alpha-fixed-T, horizon-length and
 alpha-diagonal, derived keys and conditions, left-out points, the alpha x T grid (run, interrupt,
-resume)."""
+resume, map)."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ from cfmpc.experiments.sweep import (
     run_sweep,
 )
 from cfmpc.experiments.sweep_expr import EvaluationError, parse_expr
-from cfmpc.experiments.sweep_plots import plot_results
+from cfmpc.experiments.sweep_plots import plot_map, plot_results
 
 T_GRID = [round(0.1 * i, 12) for i in range(1, 13)]  # 0.1 .. 1.2 s: 0.1 leaves out every alpha
 
@@ -291,3 +291,28 @@ def test_presets_aggregate_separately_in_one_file_and_plot(tmp_path):
     assert fixed[1.0].n == 0 and fixed[1.0].n_invalid == 1 and fixed[0.5].n == 1
     (png,) = plot_results(rows, tmp_path, ["horizon.alpha"])
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_map_of_the_grid_with_an_overlay(tmp_path, capsys):
+    grid, diag = tmp_path / "grid", tmp_path / "diag"
+    spec = build_spec("alpha-fixed-T", ["horizon.alpha=0.2,0.5,0.9,1.0", "T=0.1,0.3,0.6,0.9"])
+    run_sweep(
+        spec, build_base_config(spec, duration=1.0), grid, walk_fn=fake_walk, jobs=1, progress=False
+    )
+    spec = build_spec("alpha-diagonal")
+    run_sweep(
+        spec, build_base_config(spec, duration=1.0), diag, walk_fn=fake_walk, jobs=1, progress=False
+    )
+    rows = read_rows(grid / "results.csv")
+    png = plot_map(
+        rows, "horizon.alpha", "T", tmp_path / "m.png", [read_rows(diag / "results.csv")]
+    )
+    assert png is not None and png.stat().st_size > 10_000
+    assert plot_map(rows, "horizon.alpha", "nope", tmp_path / "x.png") is None
+    argv = ["plot", str(grid / "results.csv"), "--map", "horizon.alpha,T", "--out", str(tmp_path)]
+    assert main([*argv, "--overlay", str(diag / "results.csv")]) == 0
+    assert capsys.readouterr().out.strip().endswith("map-horizon.alpha-T.png")
+    assert main(["plot", str(grid / "results.csv"), "--map", "horizon.alpha"]) == 2
+    assert "X_KEY,Y_KEY" in capsys.readouterr().err
+    assert main(["plot", str(grid / "results.csv"), "--overlay", str(diag / "results.csv")]) == 2
+    assert "only with --map" in capsys.readouterr().err

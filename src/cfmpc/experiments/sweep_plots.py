@@ -6,9 +6,16 @@ velocity error. Markers are the mean over repeats with +- one (sample) standard 
 error bars; real-time-capable settings (mean solve time below the control period, the
 paper's "average solve time") are filled green, the others grey; settings where any repeat
 fell (or its controller gave up) get a red cross. Runs that crashed are left out and counted
-in the title. When the other swept keys take several values, each combination is a series.
+in the title, as are points the sweep left out (status ``invalid``, drawn as grey dotted
+lines). When the other swept keys take several values, each combination is a series; rows of
+several sweeps are one series per sweep.
+
+:func:`plot_map` draws a 2-D map over two keys of ``params`` (e.g. ``horizon.alpha`` x ``T``):
+the fraction of repeats that fell, and the velocity error with the falls crossed; other sweeps
+can be drawn on it as lines (``overlays``).
 
     paths = plot_results("sweeps/alpha/results.csv", out_dir="sweeps/alpha")
+    plot_map(read_rows("map/results.csv"), "horizon.alpha", "T", "map/map.png")
 """
 
 from __future__ import annotations
@@ -23,11 +30,13 @@ from cfmpc.experiments.results import (
     ResultsError,
     SettingStats,
     aggregate,
+    aggregate_cells,
+    latest_rows,
     read_rows,
     swept_keys,
 )
 
-__all__ = ["AXIS_LABELS", "plot_results", "plot_key", "cli_plot"]
+__all__ = ["AXIS_LABELS", "plot_results", "plot_key", "plot_map", "cli_plot"]
 
 #: x-axis labels of the keys the paper sweeps (others use the dotted key).
 AXIS_LABELS: dict[str, str] = {
@@ -35,6 +44,7 @@ AXIS_LABELS: dict[str, str] = {
     "horizon.alpha": r"$\alpha = N_{wb} / N$ (-)",
     "horizon.dt_wb": r"$\Delta t_{wb}$ (s), $\Delta t_{srb} = 5\,\Delta t_{wb}$",
     "horizon.n": "N (-)",
+    "T": r"horizon length $T = N_{wb}\Delta t_{wb} + N_{srb}\Delta t_{srb}$ (s)",
 }
 
 _RT_COLOR = "tab:green"
@@ -94,6 +104,10 @@ def plot_key(rows: Sequence[Mapping[str, Any]], key: str, path: str | Path) -> P
                     linewidths=2.0,
                     zorder=3,
                 )
+    left = [st for st in stats if st.n + st.n_error == 0 and st.n_invalid]
+    for ax in axes:
+        for st in left:
+            ax.axvline(st.x, color=_NO_RT_COLOR, ls=":", lw=1.0, zorder=0)
     periods = [st.period_ms for st in stats if st.period_ms]
     if periods:
         axes[0].axhline(
@@ -112,11 +126,14 @@ def plot_key(rows: Sequence[Mapping[str, Any]], key: str, path: str | Path) -> P
         from matplotlib.ticker import MaxNLocator
 
         axes[-1].xaxis.set_major_locator(MaxNLocator(integer=True))
-    _legend(axes[0], any(st.fell for st in stats))
+    _legend(axes[0], any(st.fell for st in stats), bool(left))
     n_runs = sum(st.n + st.n_error for st in stats)
     n_err = sum(st.n_error for st in stats)
     reps = max(st.n + st.n_error for st in stats)
-    title = f"sweep over {key}: {n_runs} runs, up to {reps} per setting"
+    names = sorted({str(r.get("sweep")) for r in rows if key in str(r.get("axes") or "")})
+    title = f"{' / '.join(names) or 'sweep'}\nover {key}: {n_runs} runs, up to {reps} per setting"
+    if left:
+        title += f", {len(left)} left out"
     shared = max((st.shared_max or 1) for st in stats)
     if shared > 1:
         title += f"\nsolve times measured with up to {shared} runs sharing a host"
@@ -131,7 +148,7 @@ def plot_key(rows: Sequence[Mapping[str, Any]], key: str, path: str | Path) -> P
     return out
 
 
-def _legend(ax: Any, any_fell: bool) -> None:
+def _legend(ax: Any, any_fell: bool, any_left: bool = False) -> None:
     from matplotlib.lines import Line2D
 
     handles, labels = ax.get_legend_handles_labels()
@@ -141,7 +158,137 @@ def _legend(ax: Any, any_fell: bool) -> None:
     ]
     if any_fell:
         extra.append(Line2D([], [], marker="x", ls="", color=_FALL_COLOR, mew=2, label="fell"))
+    if any_left:
+        extra.append(Line2D([], [], ls=":", color=_NO_RT_COLOR, label="left out (not run)"))
     ax.legend(handles=[*handles, *extra], fontsize=7, loc="best")
+
+
+def _edges(values: Sequence[float]) -> list[float]:
+    """Cell edges around sorted, possibly unevenly spaced values (midpoints; half a step out)."""
+    if len(values) == 1:
+        return [values[0] - 0.5, values[0] + 0.5]
+    mids = [(a + b) / 2 for a, b in zip(values[:-1], values[1:], strict=True)]
+    return [values[0] - (mids[0] - values[0]), *mids, values[-1] + (values[-1] - mids[-1])]
+
+
+def plot_map(
+    rows: Sequence[Mapping[str, Any]],
+    x_key: str,
+    y_key: str,
+    path: str | Path,
+    overlays: Sequence[Sequence[Mapping[str, Any]]] = (),
+) -> Path | None:
+    """A 2-D map over ``x_key`` x ``y_key`` (keys of ``params``) to ``path``; ``None`` if no
+    row has both. Left panel: fraction of repeats that fell (``k/n`` written in the cell);
+    right: mean velocity error (m/s) with the settings where any repeat fell crossed. Cells of
+    left-out points are grey with "left out"; crashed runs are counted in the title.
+    ``overlays``: rows of other sweeps, drawn on both panels as a line through their points
+    (crosses where a repeat fell), labeled with their sweep name.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    cells = aggregate_cells(rows, x_key, y_key)
+    if not cells:
+        return None
+    xs = sorted({x for x, _ in cells})
+    ys = sorted({y for _, y in cells})
+    fell = np.full((len(ys), len(xs)), np.nan)
+    vel = np.full((len(ys), len(xs)), np.nan)
+    for (x, y), st in cells.items():
+        i, j = ys.index(y), xs.index(x)
+        if st.n:
+            fell[i, j] = st.n_fell / st.n
+            v = st.mean.get("velocity_rmse_mps")
+            vel[i, j] = np.nan if v is None else v
+    fig, axes = plt.subplots(1, 2, figsize=(12.0, 5.0), sharey=True)
+    ex, ey = _edges(xs), _edges(ys)
+    cmap_fell = matplotlib.colormaps["Reds"].with_extremes(bad="0.85")
+    cmap_vel = matplotlib.colormaps["viridis"].with_extremes(bad="0.85")
+    mesh0 = axes[0].pcolormesh(ex, ey, np.ma.masked_invalid(fell), cmap=cmap_fell, vmin=0, vmax=1)
+    mesh1 = axes[1].pcolormesh(ex, ey, np.ma.masked_invalid(vel), cmap=cmap_vel)
+    fig.colorbar(mesh0, ax=axes[0], label="fraction of repeats that fell (-)")
+    fig.colorbar(mesh1, ax=axes[1], label="velocity error (m/s)")
+    for (x, y), st in cells.items():
+        if not st.n:
+            text = "left out" if st.n_invalid else "crashed"
+            for ax in axes:
+                ax.text(x, y, text, ha="center", va="center", fontsize=6, color="0.3")
+            continue
+        dark = st.n_fell / st.n > 0.5
+        axes[0].text(
+            x,
+            y,
+            f"{st.n_fell}/{st.n}",
+            ha="center",
+            va="center",
+            fontsize=7,
+            color="w" if dark else "k",
+        )
+        v = st.mean.get("velocity_rmse_mps")
+        if v is not None:
+            light = not np.isnan(vel).all() and v < np.nanmean(vel)
+            axes[1].text(
+                x,
+                y,
+                f"{v:.3f}",
+                ha="center",
+                va="top",
+                fontsize=6,
+                color="w" if light else "k",
+            )
+        if st.fell:
+            axes[1].scatter([x], [y], marker="x", s=70, color=_FALL_COLOR, linewidths=2, zorder=3)
+    for k, extra in enumerate(overlays):
+        pts = sorted(aggregate_cells(extra, x_key, y_key).items())
+        pts = [(xy, st) for xy, st in pts if st.n]
+        if not pts:
+            continue
+        names = sorted({str(r.get("sweep")) for r in latest_rows(extra)})
+        color = _LINE_COLORS[(k + 1) % len(_LINE_COLORS)]
+        for ax in axes:
+            ax.plot(
+                [xy[0] for xy, _ in pts],
+                [xy[1] for xy, _ in pts],
+                "o--",
+                color=color,
+                ms=4,
+                lw=1.2,
+                label=" / ".join(names),
+                zorder=4,
+            )
+            bad = [xy for xy, st in pts if st.fell]
+            if bad:
+                ax.scatter(*zip(*bad, strict=True), marker="x", s=60, color=color, zorder=5)
+    for ax in axes:
+        ax.set_xlabel(AXIS_LABELS.get(x_key, x_key))
+        ax.set_xlim(ex[0], ex[-1])
+        ax.set_ylim(ey[0], ey[-1])
+    axes[0].set_ylabel(AXIS_LABELS.get(y_key, y_key))
+    if overlays:
+        axes[0].legend(fontsize=7, loc="upper right")
+    n_runs = sum(st.n + st.n_error for st in cells.values())
+    n_err = sum(st.n_error for st in cells.values())
+    n_left = sum(1 for st in cells.values() if st.n_invalid and not st.n)
+    reps = max(st.n + st.n_error for st in cells.values())
+    names = sorted({str(r.get("sweep")) for r in latest_rows(rows)})
+    title = f"{' / '.join(names)}: {n_runs} runs, up to {reps} per cell"
+    if n_left:
+        title += f", {n_left} points left out"
+    if n_err:
+        title += f", {n_err} crashed (not shown)"
+    axes[0].set_title("falls", fontsize=9)
+    axes[1].set_title("velocity error (red cross: a repeat fell)", fontsize=9)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
 
 
 def plot_results(
@@ -170,21 +317,43 @@ def plot_results(
     return paths
 
 
-def cli_plot(args: Any, stream: TextIO | None = None) -> int:
-    """Body of ``cfmpc plot RESULTS [--out DIR] [--key KEY]``: print the PNG paths; exit 0.
+def _map_name(x_key: str, y_key: str) -> str:
+    return f"map-{_file_name(x_key)[:-4]}-{_file_name(y_key)}"
 
-    Errors (missing or foreign file, no swept key) raise CfmpcError.
+
+def cli_plot(args: Any, stream: TextIO | None = None) -> int:
+    """Body of ``cfmpc plot RESULTS... [--out DIR] [--key KEY] [--map X,Y --overlay CSV]``:
+    print the PNG paths; exit 0.
+
+    Errors (missing or foreign file, no swept key, map keys not in the rows) raise CfmpcError.
     """
     out_stream = stream or sys.stdout
-    rows = read_rows(args.results)
-    if not rows:
-        raise ResultsError(f"{args.results}: no rows yet")
+    files = [args.results] if isinstance(args.results, str | Path) else list(args.results)
+    rows: list[dict[str, Any]] = []
+    for f in files:
+        got = read_rows(f)
+        if not got:
+            raise ResultsError(f"{f}: no rows yet")
+        rows += got
+    where = files[0] if len(files) == 1 else " + ".join(map(str, files))
+    out = Path(args.out) if args.out else Path(files[0]).parent
+    if getattr(args, "map", None):
+        parts = [p.strip() for p in str(args.map).split(",")]
+        if len(parts) != 2 or not all(parts):
+            raise ResultsError(f"--map {args.map}: expected X_KEY,Y_KEY (keys of params)")
+        overlays = [read_rows(f) for f in getattr(args, "overlay", ())]
+        path = plot_map(rows, parts[0], parts[1], out / _map_name(*parts), overlays)
+        if path is None:
+            raise ResultsError(f"{where}: --map {args.map}: no row has both keys in params")
+        print(path, file=out_stream)
+        return 0
+    if getattr(args, "overlay", None):
+        raise ResultsError("--overlay: only with --map")
     keys = list(args.key) if args.key else swept_keys(rows)
     missing = [k for k in keys if k not in swept_keys(rows)]
     if missing:
         known = ", ".join(swept_keys(rows)) or "none"
-        raise ResultsError(f"{args.results}: --key {missing[0]}: not swept here (swept: {known})")
-    out = Path(args.out) if args.out else Path(args.results).parent
+        raise ResultsError(f"{where}: --key {missing[0]}: not swept here (swept: {known})")
     paths = plot_results(rows, out, keys)
     for p in paths:
         print(p, file=out_stream)
