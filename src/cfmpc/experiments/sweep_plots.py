@@ -2,8 +2,9 @@
 
 For each swept key, one PNG ``<key>.png`` with four stacked panels against the swept value:
 mean solve time (with the control period as the real-time limit), NLP cost, height error and
-velocity error. Markers are the mean over repeats with +- one (sample) standard deviation as
-error bars; real-time-capable settings (mean solve time below the control period, the
+velocity error (a log axis when the means span more than a factor 100, as the cost of a
+setting that fell does). Markers are the mean over repeats with +- one (sample) standard
+deviation as error bars; real-time-capable settings (mean solve time below the control period, the
 paper's "average solve time") are filled green, the others grey; settings where any repeat
 fell (or its controller gave up) get a red cross. Runs that crashed are left out and counted
 in the title, as are points the sweep left out (status ``invalid``, drawn as grey dotted
@@ -51,6 +52,8 @@ _RT_COLOR = "tab:green"
 _NO_RT_COLOR = "0.55"
 _LINE_COLORS = ("0.3", "tab:blue", "tab:purple", "tab:orange", "tab:brown", "tab:cyan", "tab:olive")
 _FALL_COLOR = "tab:red"
+#: A panel whose positive means span more than this factor gets a log scale (not solve time).
+_LOG_RATIO = 100.0
 
 
 def _file_name(key: str) -> str:
@@ -117,9 +120,13 @@ def plot_key(rows: Sequence[Mapping[str, Any]], key: str, path: str | Path) -> P
             lw=1.0,
             label=f"real-time limit {periods[0]:g} ms",
         )
-    for ax, (_col, label) in zip(axes, METRICS, strict=True):
+    for ax, (col, label) in zip(axes, METRICS, strict=True):
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
+        values = [v for st in stats if (v := st.mean.get(col)) is not None and v > 0]
+        if col != "solve_ms_mean" and values and max(values) > _LOG_RATIO * min(values):
+            ax.set_yscale("log", nonpositive="clip")  # a fall's cost flattens the rest
+            ax.set_ylabel(f"{label}, log")
     axes[0].set_ylim(bottom=0.0)  # solve times from 0, the real-time limit in context
     axes[-1].set_xlabel(AXIS_LABELS.get(key, key))
     if all(float(st.x).is_integer() for st in stats):
@@ -204,14 +211,25 @@ def plot_map(
             fell[i, j] = st.n_fell / st.n
             v = st.mean.get("velocity_rmse_mps")
             vel[i, j] = np.nan if v is None else v
+    # the velocity colors span the settings that never fell; those that did are drawn in the
+    # "over" color when their error is larger, so they do not flatten the scale
+    standing = vel[np.isfinite(vel) & (fell == 0)]
+    lo, hi = (standing.min(), standing.max()) if standing.size else (None, None)
     fig, axes = plt.subplots(1, 2, figsize=(12.0, 5.0), sharey=True)
     ex, ey = _edges(xs), _edges(ys)
     cmap_fell = matplotlib.colormaps["Reds"].with_extremes(bad="0.85")
-    cmap_vel = matplotlib.colormaps["viridis"].with_extremes(bad="0.85")
+    cmap_vel = matplotlib.colormaps["viridis"].with_extremes(bad="0.85", over="lightcoral")
     mesh0 = axes[0].pcolormesh(ex, ey, np.ma.masked_invalid(fell), cmap=cmap_fell, vmin=0, vmax=1)
-    mesh1 = axes[1].pcolormesh(ex, ey, np.ma.masked_invalid(vel), cmap=cmap_vel)
+    mesh1 = axes[1].pcolormesh(ex, ey, np.ma.masked_invalid(vel), cmap=cmap_vel, vmin=lo, vmax=hi)
     fig.colorbar(mesh0, ax=axes[0], label="fraction of repeats that fell (-)")
-    fig.colorbar(mesh1, ax=axes[1], label="velocity error (m/s)")
+    over = bool(standing.size) and bool(np.nanmax(vel) > hi)
+    fig.colorbar(
+        mesh1,
+        ax=axes[1],
+        extend="max" if over else "neither",
+        label="velocity error (m/s)" + (", scale of the settings that stood" if over else ""),
+    )
+    mid = (np.nanmin(vel) + np.nanmax(vel)) / 2 if lo is None else (lo + hi) / 2
     for (x, y), st in cells.items():
         if not st.n:
             text = "left out" if st.n_invalid else "crashed"
@@ -230,7 +248,7 @@ def plot_map(
         )
         v = st.mean.get("velocity_rmse_mps")
         if v is not None:
-            light = not np.isnan(vel).all() and v < np.nanmean(vel)
+            light = v < mid and not st.fell
             axes[1].text(
                 x,
                 y,
@@ -241,7 +259,9 @@ def plot_map(
                 color="w" if light else "k",
             )
         if st.fell:
-            axes[1].scatter([x], [y], marker="x", s=70, color=_FALL_COLOR, linewidths=2, zorder=3)
+            i = ys.index(y)
+            up = y + 0.25 * (ey[i + 1] - ey[i])  # above the number
+            axes[1].scatter([x], [up], marker="x", s=40, color=_FALL_COLOR, linewidths=2, zorder=3)
     for k, extra in enumerate(overlays):
         pts = sorted(aggregate_cells(extra, x_key, y_key).items())
         pts = [(xy, st) for xy, st in pts if st.n]
