@@ -563,10 +563,18 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
         description="Run one walk per grid point and repeat, appending one CSV row per finished "
         "run; rerunning the same command skips the runs already in the file. Presets: "
         "sqp-iters (solver.max_iter 1..10), alpha (horizon.alpha 0.1..0.9, horizon.n 10), dt "
-        "(horizon.dt_wb 0.010..0.040 s by 1 ms, horizon.dt_srb = 5 dt_wb). Exit 0 when every "
-        "run is recorded, 1 if some crashed, 2 for bad arguments, 130 when interrupted.",
+        "(horizon.dt_wb 0.010..0.040 s by 1 ms, horizon.dt_srb = 5 dt_wb), alpha-fixed-T "
+        "(alpha 0.1..1.0 at T = 0.6 s), horizon-length (T 0.2..1.2 s at alpha 0.5), "
+        "alpha-diagonal (Fig. 3 with T recorded); --list shows their grids. Points whose "
+        "derived values fail a condition are left out, printed and recorded (status invalid). "
+        "Exit 0 when every run is recorded, 1 if some crashed, 2 for bad arguments, 130 when "
+        "interrupted.",
     )
-    p.add_argument("preset", nargs="?", help="sqp-iters | alpha | dt (see --list)")
+    p.add_argument(
+        "preset",
+        nargs="?",
+        help="sqp-iters | alpha | dt | alpha-fixed-T | horizon-length | alpha-diagonal (--list)",
+    )
     p.add_argument(
         "--grid",
         action="append",
@@ -580,6 +588,23 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
         default=[],
         metavar="KEY=FACTOR*SOURCE",
         help="derived key set at every point, e.g. horizon.dt_srb=5*horizon.dt_wb",
+    )
+    p.add_argument(
+        "--derive",
+        action="append",
+        default=[],
+        metavar="KEY=EXPR",
+        help="value computed at every point from swept values, sweep variables (names without "
+        "a dot, e.g. T) and config keys, e.g. 'horizon.dt_srb=(T - N_wb*horizon.dt_wb) / N_srb'; "
+        "a KEY without a dot is a variable recorded in params only",
+    )
+    p.add_argument(
+        "--require",
+        action="append",
+        default=[],
+        metavar="EXPR",
+        help="condition every point must meet, e.g. 'horizon.dt_srb >= horizon.dt_wb'; points "
+        "that fail are left out and recorded as status invalid",
     )
     p.add_argument(
         "--repeats",
@@ -641,11 +666,21 @@ def _add_plot(sub: argparse._SubParsersAction) -> None:
         help="draw sweep figures (paper Figs. 2-4) from a results file",
         description="One PNG per swept key: solve time (real-time limit), NLP cost, height and "
         "velocity error vs the swept value, mean +- std over repeats, real-time-capable "
-        "settings green, falls as red crosses.",
+        "settings green, falls as red crosses; several files are drawn together (one series "
+        "per sweep). --map X,Y instead draws one 2-D map of falls and velocity error over two "
+        "keys of params (e.g. horizon.alpha,T), with --overlay files drawn as lines on it.",
     )
-    p.add_argument("results", help="results CSV written by cfmpc sweep")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: the CSV's folder)")
+    p.add_argument("results", nargs="+", help="results CSV(s) written by cfmpc sweep")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: the first CSV's folder)")
     p.add_argument("--key", action="append", default=[], help="only this swept key (repeatable)")
+    p.add_argument("--map", metavar="X,Y", help="draw the 2-D map over these two params keys")
+    p.add_argument(
+        "--overlay",
+        action="append",
+        default=[],
+        metavar="CSV",
+        help="with --map: another results file drawn on the map as a line (repeatable)",
+    )
     p.set_defaults(func=cmd_plot)
 
 
