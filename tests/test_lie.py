@@ -10,6 +10,7 @@ from cfmpc.lie import (
     hat,
     integrate,
     quat_exp,
+    quat_from_rpy,
     quat_log,
     quat_matrix,
     quat_mul,
@@ -139,3 +140,15 @@ def test_rechart_rotations_is_the_rotation_part_of_rechart():
         th[:, 3:] *= scale
         np.testing.assert_allclose(rechart_rotations(q0[3:7], q1[3:7], th[:, 3:]),
                                    rechart(q0[:7], q1[:7], th)[:, 3:], atol=1e-10)
+
+
+def test_quat_from_rpy_against_pinocchio():
+    rng = np.random.default_rng(7)
+    rpy = rng.uniform(-3.0, 3.0, size=(20, 3))
+    rpy[:, 1] *= 0.5  # pitch in (-pi/2, pi/2)
+    q = quat_from_rpy(rpy[:, 0], rpy[:, 1], rpy[:, 2])
+    for qi, ri in zip(q, rpy, strict=True):
+        np.testing.assert_allclose(quat_matrix(qi), pin.rpy.rpyToMatrix(ri), atol=1e-12)
+        assert abs(np.linalg.norm(qi) - 1.0) < 1e-14
+    np.testing.assert_allclose(quat_from_rpy(0.1, 0.2, rpy[:, 2])[3],
+                               quat_from_rpy(0.1, 0.2, rpy[3, 2]), atol=0)  # broadcast

@@ -28,6 +28,7 @@ __all__ = [
     "quat_mul",
     "quat_exp",
     "quat_log",
+    "quat_from_rpy",
     "yaw",
     "integrate",
     "difference",
@@ -128,42 +129,81 @@ def quat_matrix(quat: Any, order: str = "xyzw") -> np.ndarray:
     return r
 
 
+def _left(r: np.ndarray) -> np.ndarray:
+    """4 x 4 matrix L with r e = L e for quaternions [x, y, z, w]."""
+    x, y, z, w = (float(c) for c in r)
+    return np.array([[w, -z, y, x], [z, w, -x, y], [-y, x, w, z], [-x, -y, -z, w]])
+
+
+def _right(r: np.ndarray) -> np.ndarray:
+    """4 x 4 matrix R with a r = R a for quaternions [x, y, z, w]."""
+    x, y, z, w = (float(c) for c in r)
+    return np.array([[w, z, -y, x], [-z, w, x, y], [y, -x, w, z], [-x, -y, -z, w]])
+
+
 def quat_mul(a: Any, b: Any) -> np.ndarray:
     """Hamilton products a b (..., 4) of quaternions [x, y, z, w] (broadcast)."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    x1, y1, z1, w1 = np.moveaxis(a, -1, 0)
-    x2, y2, z2, w2 = np.moveaxis(b, -1, 0)
-    # grouped as w1 v2 + w2 v1 + v1 x v2: a conj(a) is exactly the identity
-    return np.stack(
-        [
-            (w1 * x2 + w2 * x1) + (y1 * z2 - z1 * y2),
-            (w1 * y2 + w2 * y1) + (z1 * x2 - x1 * z2),
-            (w1 * z2 + w2 * z1) + (x1 * y2 - y1 * x2),
-            w1 * w2 - (x1 * x2 + y1 * y2 + z1 * z2),
-        ],
-        -1,
-    )
+    if a.ndim == 1 and b.ndim == 1:
+        x1, y1, z1, w1 = (float(c) for c in a)
+        x2, y2, z2, w2 = (float(c) for c in b)
+        # grouped as w1 v2 + w2 v1 + v1 x v2: a conj(a) is exactly the identity
+        return np.array([(w1 * x2 + w2 * x1) + (y1 * z2 - z1 * y2),
+                         (w1 * y2 + w2 * y1) + (z1 * x2 - x1 * z2),
+                         (w1 * z2 + w2 * z1) + (x1 * y2 - y1 * x2),
+                         w1 * w2 - (x1 * x2 + y1 * y2 + z1 * z2)])
+    if a.ndim == 1:
+        return b @ _left(a).T
+    if b.ndim == 1:
+        return a @ _right(b).T
+    x1, y1, z1, w1 = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    x2, y2, z2, w2 = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = (w1 * x2 + w2 * x1) + (y1 * z2 - z1 * y2)
+    out[..., 1] = (w1 * y2 + w2 * y1) + (z1 * x2 - x1 * z2)
+    out[..., 2] = (w1 * z2 + w2 * z1) + (x1 * y2 - y1 * x2)
+    out[..., 3] = w1 * w2 - (x1 * x2 + y1 * y2 + z1 * z2)
+    return out
 
 
 def quat_exp(w: Any) -> np.ndarray:
     """Unit quaternions [x, y, z, w] (..., 4) of Exp(w) for rotation vectors w (..., 3) (rad)."""
     w = np.asarray(w, dtype=float)
-    th = np.linalg.norm(w, axis=-1)
-    k = np.where(th < _SMALL, 0.5 - th * th / 48.0, np.sin(0.5 * th) / np.maximum(th, 1e-300))
-    return np.concatenate([k[..., None] * w, np.cos(0.5 * th)[..., None]], -1)
+    th = np.sqrt(np.einsum("...i,...i->...", w, w))
+    small = th < _SMALL
+    k = np.where(small, 0.5 - th * th / 48.0, np.sin(0.5 * th) / np.where(small, 1.0, th))
+    out = np.empty(w.shape[:-1] + (4,))
+    out[..., :3] = k[..., None] * w
+    out[..., 3] = np.cos(0.5 * th)
+    return out
 
 
 def quat_log(quat: Any) -> np.ndarray:
     """Rotation vectors (..., 3) (rad, angle in [0, pi]) of unit quaternions [x, y, z, w]."""
     q = np.asarray(quat, dtype=float)
     v, w = q[..., :3], q[..., 3]
-    sign = np.where(w < 0.0, -1.0, 1.0)  # q and -q are the same rotation: take w >= 0
-    n = np.linalg.norm(v, axis=-1)
+    n = np.sqrt(np.einsum("...i,...i->...", v, v))
     aw = np.abs(w)
-    # angle / n = 2 atan2(n, |w|) / n; for tiny n its series 2/|w| (1 - n^2/(3 w^2)) is 2/|w|
-    f = np.where(n < _SMALL, 2.0 / np.maximum(aw, 1e-300),
-                 2.0 * np.arctan2(n, aw) / np.maximum(n, 1e-300))
-    return (sign * f)[..., None] * v
+    small = n < _SMALL
+    # angle / n = 2 atan2(n, |w|) / n; for tiny n its series 2/|w| (1 - n^2/(3 w^2)) is 2/|w|;
+    # q and -q are the same rotation: the sign of w picks the angle in [0, pi]
+    f = np.where(small, 2.0 / np.where(aw > 0.0, aw, 1.0),
+                 2.0 * np.arctan2(n, aw) / np.where(small, 1.0, n))
+    return (np.copysign(f, w))[..., None] * v
+
+
+def quat_from_rpy(roll: Any, pitch: Any, yaw: Any) -> np.ndarray:
+    """Unit quaternions [x, y, z, w] (..., 4) of R = Rz(yaw) Ry(pitch) Rx(roll) (ZYX Euler
+    angles, rad, broadcast), as ``pinocchio.rpy.rpyToMatrix``."""
+    hx, hy, hz = (0.5 * np.asarray(a, dtype=float) for a in (roll, pitch, yaw))
+    cx, sx, cy, sy, cz, sz = np.cos(hx), np.sin(hx), np.cos(hy), np.sin(hy), np.cos(hz), \
+        np.sin(hz)
+    out = np.empty(np.broadcast_shapes(hx.shape, hy.shape, hz.shape) + (4,))
+    out[..., 0] = cz * cy * sx - sz * sy * cx
+    out[..., 1] = cz * sy * cx + sz * cy * sx
+    out[..., 2] = sz * cy * cx - cz * sy * sx
+    out[..., 3] = cz * cy * cx + sz * sy * sx
+    return out
 
 
 def yaw(quat: Any, order: str = "xyzw") -> np.ndarray:
@@ -237,5 +277,4 @@ def rechart_rotations(quat_old: np.ndarray, quat_new: np.ndarray, theta: np.ndar
     quaternions [x, y, z, w]: the rotation part of :func:`rechart` in quaternion algebra."""
     conj_new = np.asarray(quat_new, dtype=float) * np.array([-1.0, -1.0, -1.0, 1.0])
     r = quat_mul(conj_new, quat_old)
-    r /= np.linalg.norm(r)
-    return quat_log(quat_mul(r, quat_exp(theta)))
+    return quat_log(quat_exp(theta) @ _left(r / np.linalg.norm(r)).T)

@@ -20,7 +20,7 @@ import pinocchio as pin
 from cfmpc.config import Config
 from cfmpc.errors import RobotError
 from cfmpc.gait.reference import GaitReference, HorizonSampler
-from cfmpc.lie import integrate, quat_matrix
+from cfmpc.lie import integrate, quat_from_rpy, quat_log, quat_matrix, quat_mul
 from cfmpc.robot import Robot
 
 __all__ = ["Tick", "References", "swing_xy_shape", "APPROACH_TIME"]
@@ -144,26 +144,11 @@ class References:
         pose[:, 1] = ref.base_xy[:, 0] * s + ref.base_xy[:, 1] * c
         z_err = q0[2] - ref.base_height
         pose[:, 2] = z_err * (decay - 1.0)
-        # rotation of the reference Rz(yaw0 + psi) Ry(pitch0 d) Rx(roll0 d) in the chart at q0:
-        # log(q0^-1 * q_ref) with quaternions (w, x, y, z), elementwise over the nodes
-        hz, hy, hx = 0.5 * (yaw0 + ref.base_yaw), 0.5 * pitch0 * decay, 0.5 * roll0 * decay
-        cz, sz, cy, sy, cx, sx = np.cos(hz), np.sin(hz), np.cos(hy), np.sin(hy), \
-            np.cos(hx), np.sin(hx)
-        rw = cz * cy * cx + sz * sy * sx
-        rx = cz * cy * sx - sz * sy * cx
-        ry = cz * sy * cx + sz * cy * sx
-        rz = sz * cy * cx - cz * sy * sx
-        x0, y0, zq, w0 = (float(a) for a in q0[3:7] / np.linalg.norm(q0[3:7]))
-        # conj(q0) * q_ref
-        ew = w0 * rw + x0 * rx + y0 * ry + zq * rz
-        ex = w0 * rx - x0 * rw - y0 * rz + zq * ry
-        ey = w0 * ry + x0 * rz - y0 * rw - zq * rx
-        ez = w0 * rz - x0 * ry + y0 * rx - zq * rw
-        sign = np.where(ew < 0.0, -1.0, 1.0)
-        vn = np.sqrt(ex * ex + ey * ey + ez * ez)
-        k = np.where(vn < 1e-12, 2.0 / np.maximum(np.abs(ew), 1e-300),
-                     2.0 * np.arctan2(vn, np.abs(ew)) / np.maximum(vn, 1e-300)) * sign
-        pose[:, 3], pose[:, 4], pose[:, 5] = k * ex, k * ey, k * ez
+        # rotation of the reference Rz(yaw0 + psi) Ry(pitch0 d) Rx(roll0 d) in the chart at
+        # q0: log(q0^-1 q_ref)
+        q_ref = quat_from_rpy(roll0 * decay, pitch0 * decay, yaw0 + ref.base_yaw)
+        conj0 = q0[3:7] * np.array([-1.0, -1.0, -1.0, 1.0]) / np.linalg.norm(q0[3:7])
+        pose[:, 3:6] = quat_log(quat_mul(conj0, q_ref))
         # velocity: commanded heading-frame (vx, vy) plus the height approach, world -> base
         bv = ref.base_vel
         ox, oy = self.velocity_offset
