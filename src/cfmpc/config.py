@@ -108,9 +108,10 @@ class ControllerConfig(Section):
     """Integral action on the planar velocity (1/s): the base velocity reference is the command
     plus this gain times the integral of (command - measured velocity), heading frame; 0 =
     off. Removes the steady shortfall of the planned speed (ours)."""
-    warm_start_shift: bool = True
+    warm_start_shift: bool = False
     """Warm start from the previous plan moved in time to the new tick (linear interpolation
-    between its nodes, within each phase) instead of the plan as it was (ours)."""
+    between its nodes, within each phase) instead of the plan as it was (ours; fewer HPIPM
+    iterations, slightly larger height error: measured in configs/paper.toml)."""
 
     def validate(self) -> None:
         """Check a positive rate and failure count."""
