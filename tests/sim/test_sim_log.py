@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import mujoco
 import numpy as np
 import pytest
 from sim_helpers import Scripted, short
@@ -37,15 +38,31 @@ def test_nan_state_stops_the_run_and_keeps_the_log(robot, base_cfg, tmp_path):
 
 
 def test_mujoco_instability_stops_the_run(robot, base_cfg, tmp_path):
+    def kick(model, data):  # inside mj_step, in the middle of the third tick's hold
+        if data.time >= 0.025 - 1e-9:
+            data.qvel[6] = 1e12  # finite, but MuJoCo rejects it (BADQVEL) and resets the data
+
+    mujoco.set_mjcb_control(kick)
+    try:
+        log = simulate(robot, StandController(robot), short(base_cfg, 1.0), out_dir=tmp_path)
+    finally:
+        mujoco.set_mjcb_control(None)
+    assert log.outcome == "error" and "unstable" in log.reason and "BADQVEL" in log.reason
+    _check_saved(tmp_path, 3, "error")
+
+
+def test_implausible_measured_state_stops_before_the_controller(robot, base_cfg, tmp_path):
     def kick(model, data, t):
         if t >= 0.02 - 1e-9:
-            data.qvel[6] = 1e12  # finite, but MuJoCo rejects it (BADQVEL) and resets the data
+            data.qvel[6] = 1e6  # finite, MuJoCo accepts it, no joint moves that fast
 
     log = simulate(
         robot, StandController(robot), short(base_cfg, 1.0), out_dir=tmp_path, callbacks=[kick]
     )
-    assert log.outcome == "error" and "unstable" in log.reason and "BADQVEL" in log.reason
-    _check_saved(tmp_path, 3, "error")
+    assert log.outcome == "error" and "\n" not in log.reason
+    assert log.reason.startswith("measured state at tick 2 (t = 0.020 s): joint left_hip_yaw")
+    assert "exceeds" in log.reason and "controller was not called" in log.reason
+    _check_saved(tmp_path, 2, "error")
 
 
 def test_controller_exception_stops_the_run_and_keeps_the_log(robot, base_cfg, tmp_path):

@@ -31,10 +31,19 @@ final_qpos/qvel     (nq,)/(nv,)   MuJoCo state where the run stopped (at meta["t
 ==================  ============  ==========================================================
 
 ``meta`` (JSON) holds the config, robot, versions, command line and the outcome:
-``outcome`` in {"completed", "fell", "error", "failed", "interrupted"}, ``reason``,
-``t_end`` (s), ``fall_time_s``, ``fall_reason``, wall times (s), ``live_events`` (commands
-of a live input: time, kind and value). ``command`` is optional in the file: logs written
-before it existed load with the constant ``meta["target_velocity"]``.
+``outcome`` in {"completed", "fell", "error", "failed", "interrupted", "truncated"},
+``reason``, ``t_end`` (s), ``fall_time_s``, ``fall_reason``, wall times (s), ``live_events``
+(commands of a live input: time, kind and value). ``command`` is optional in the file: logs
+written before it existed load with the constant ``meta["target_velocity"]``. With a sensor
+model (:class:`cfmpc.sim.perturb.Plant`), ``q`` / ``v`` are the measurement the controller
+received and ``qpos`` / ``qvel`` the true MuJoCo state.
+
+Written as the run goes (:func:`start_log`, ``LogRecorder(chunk_dir=...)``): ``meta.json``
+(outcome "running") when the run starts, then every ``chunk_ticks`` ticks one file
+``log.chunks/chunk-NNNNN.npz`` (written to a temporary name and renamed, so a file there is
+always whole). The final ``log.npz`` replaces the chunks when the run ends. A run killed
+outright (SIGKILL, power loss) leaves the chunks: :func:`load_log` then assembles every whole
+chunk, all but the last ``chunk_ticks`` ticks at most, as a log with outcome "truncated".
 """
 
 from __future__ import annotations
@@ -43,6 +52,7 @@ import io
 import json
 import math
 import os
+import shutil
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
@@ -59,9 +69,12 @@ __all__ = [
     "FORMAT",
     "LOG_FILE",
     "META_FILE",
+    "CHUNK_DIR",
+    "CHUNK_TICKS",
     "LogError",
     "RunLog",
     "LogRecorder",
+    "start_log",
     "save_log",
     "load_log",
     "json_safe",
@@ -72,6 +85,10 @@ FORMAT = "cfmpc-runlog/1"
 #: File names inside a run's output directory.
 LOG_FILE = "log.npz"
 META_FILE = "meta.json"
+#: Folder of the chunks a running log is written in (removed once ``log.npz`` is saved).
+CHUNK_DIR = "log.chunks"
+#: Ticks per chunk by default (1 s at 100 Hz).
+CHUNK_TICKS = 100
 
 _TIMING = "timing."
 _PRED = "predicted."
@@ -136,7 +153,7 @@ class RunLog:
 
     @property
     def outcome(self) -> str:
-        """Run outcome: completed, fell, error, failed or interrupted."""
+        """Run outcome: completed, fell, error, failed, interrupted or truncated."""
         return str(self.meta.get("outcome", "unknown"))
 
     @property
@@ -197,11 +214,21 @@ def _stack_dicts(rows: list[dict[str, Any]]) -> dict[str, Array]:
 
 
 class LogRecorder:
-    """Collects ticks in lists (cheap appends) and builds a :class:`RunLog`."""
+    """Collects ticks in lists (cheap appends) and builds a :class:`RunLog`.
 
-    def __init__(self, *, nq: int, nv: int, nq_mj: int, nj: int, nu: int, meta: dict[str, Any]):
+    chunk_dir: write every ``chunk_ticks`` new ticks to ``chunk_dir/chunk-NNNNN.npz`` as they
+    come (see the module doc); a chunk that cannot be written stops the chunking and is
+    noted in ``meta["log_chunks_error"]``, the run goes on.
+    """
+
+    def __init__(self, *, nq: int, nv: int, nq_mj: int, nj: int, nu: int, meta: dict[str, Any],
+                 chunk_dir: str | Path | None = None, chunk_ticks: int = CHUNK_TICKS):
         self.sizes = {"nq": nq, "nv": nv, "nq_mj": nq_mj, "nj": nj, "nu": nu}
         self.meta = meta
+        self.chunk_dir = Path(chunk_dir) if chunk_dir is not None else None
+        self.chunk_ticks = max(1, int(chunk_ticks))
+        self._flushed = 0
+        self._chunks = 0
         self._rows: dict[str, list[Any]] = {name: [] for name in _TICK_FIELDS}
         self._timing: list[dict[str, float]] = []
         self._command: list[Array] = []
@@ -265,9 +292,35 @@ class LogRecorder:
         if command is None:
             command = self.meta.get("target_velocity") or [math.nan] * 3
         self._command.append(np.array(command, dtype=float).reshape(3))
+        if self.chunk_dir is not None and len(self) - self._flushed >= self.chunk_ticks:
+            self.flush_chunk()
+
+    def flush_chunk(self) -> Path | None:
+        """Write the ticks not yet in a chunk as the next chunk file; its path (None if there
+        was nothing to write or chunking is off)."""
+        if self.chunk_dir is None or len(self) == self._flushed:
+            return None
+        part = self._build(self._flushed, len(self))
+        path = self.chunk_dir / f"chunk-{self._chunks:05d}.npz"
+        tmp = self.chunk_dir / f"chunk-{self._chunks:05d}.tmp"
+        try:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **_payload(part))
+            os.replace(tmp, path)
+        except OSError as exc:
+            self.meta["log_chunks_error"] = f"{path}: {exc}"
+            self.chunk_dir = None
+            return None
+        self._flushed = len(self)
+        self._chunks += 1
+        return path
 
     def build(self) -> RunLog:
         """The log so far (safe to call at any point, also with no ticks)."""
+        return self._build(0, len(self))
+
+    def _build(self, i0: int, i1: int) -> RunLog:
+        """A log of ticks [i0, i1)."""
         s = self.sizes
         empty = {
             "q": (0, s["nq"]),
@@ -291,7 +344,8 @@ class LogRecorder:
             "fallback": str,
         }
         arrays: dict[str, Array] = {}
-        for name, rows in self._rows.items():
+        for name, all_rows in self._rows.items():
+            rows = all_rows[i0:i1]
             dt = dtypes.get(name, float)
             if rows:
                 arrays[name] = np.array(rows, dtype=dt)
@@ -301,10 +355,10 @@ class LogRecorder:
             meta=dict(self.meta),
             final_qpos=self.final_qpos.copy(),
             final_qvel=self.final_qvel.copy(),
-            timing=_stack_dicts(self._timing),
-            predicted=_stack_dicts(self._predicted),
-            stats=_stack_dicts(self._stats),
-            command=np.array(self._command).reshape(-1, 3),
+            timing=_stack_dicts(self._timing[i0:i1]),
+            predicted=_stack_dicts(self._predicted[i0:i1]),
+            stats=_stack_dicts(self._stats[i0:i1]),
+            command=np.array(self._command[i0:i1]).reshape(-1, 3),
             **arrays,
         )
 
@@ -313,8 +367,46 @@ class LogRecorder:
 # files
 
 
+def _payload(log: RunLog) -> dict[str, Array]:
+    """The arrays of the ``.npz`` (without the embedded meta)."""
+    payload: dict[str, Array] = {
+        name: getattr(log, name) for name in _ARRAY_FIELDS + _OPTIONAL_FIELDS
+    }
+    payload.update({_TIMING + k: v for k, v in log.timing.items()})
+    payload.update({_PRED + k: v for k, v in log.predicted.items()})
+    payload.update({_STATS + k: v for k, v in log.stats.items()})
+    return payload
+
+
+def _write_meta(out: Path, meta: Mapping[str, Any]) -> str:
+    text = json.dumps(json_safe(dict(meta, format=FORMAT)), indent=2, sort_keys=True,
+                      allow_nan=False)
+    tmp_meta = out / (META_FILE + ".tmp")
+    tmp_meta.write_text(text + "\n")
+    os.replace(tmp_meta, out / META_FILE)
+    return text
+
+
+def start_log(out_dir: str | Path, meta: Mapping[str, Any]) -> Path:
+    """Prepare ``out_dir`` for a log written as the run goes: remove an older log there, write
+    ``meta.json`` (outcome "running") and create the chunk folder, whose path is returned.
+    Raises :class:`LogError` (naming the folder) when it cannot be written."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / LOG_FILE).unlink(missing_ok=True)
+        chunks = out / CHUNK_DIR
+        shutil.rmtree(chunks, ignore_errors=True)
+        chunks.mkdir()
+        _write_meta(out, dict(meta, outcome="running", reason=None))
+    except OSError as exc:
+        raise LogError(f"{out}: cannot write the run log there: {exc}") from None
+    return chunks
+
+
 def save_log(log: RunLog, out_dir: str | Path) -> Path:
-    """Write ``out_dir/log.npz`` (arrays + embedded meta) and ``out_dir/meta.json``.
+    """Write ``out_dir/log.npz`` (arrays + embedded meta) and ``out_dir/meta.json``, then
+    remove the chunks of :func:`start_log`.
 
     Both are written to a temporary name first and renamed, so a crash never leaves a
     half-written log. Returns the ``.npz`` path.
@@ -323,12 +415,7 @@ def save_log(log: RunLog, out_dir: str | Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     meta = json_safe(dict(log.meta, format=FORMAT))
     meta_text = json.dumps(meta, indent=2, sort_keys=True, allow_nan=False)
-    payload: dict[str, Array] = {
-        name: getattr(log, name) for name in _ARRAY_FIELDS + _OPTIONAL_FIELDS
-    }
-    payload.update({_TIMING + k: v for k, v in log.timing.items()})
-    payload.update({_PRED + k: v for k, v in log.predicted.items()})
-    payload.update({_STATS + k: v for k, v in log.stats.items()})
+    payload = _payload(log)
     payload["meta_json"] = np.array(meta_text)
     npz = out / LOG_FILE
     tmp = out / (LOG_FILE + ".tmp")
@@ -338,14 +425,76 @@ def save_log(log: RunLog, out_dir: str | Path) -> Path:
     tmp_meta = out / (META_FILE + ".tmp")
     tmp_meta.write_text(meta_text + "\n")
     os.replace(tmp_meta, out / META_FILE)
+    shutil.rmtree(out / CHUNK_DIR, ignore_errors=True)
     return npz
 
 
+def _load_chunks(folder: Path) -> RunLog:
+    """The log of a run that never saved ``log.npz``: its whole chunks, outcome "truncated"."""
+    where = folder / CHUNK_DIR
+    try:
+        meta = json.loads((folder / META_FILE).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise LogError(f"{folder / META_FILE}: cannot read the meta of a truncated log: "
+                       f"{exc}") from None
+    if meta.get("format") != FORMAT:
+        raise LogError(f"{folder / META_FILE}: format: expected {FORMAT!r}, got "
+                       f"{meta.get('format')!r}")
+    parts: list[dict[str, Array]] = []
+    for f in sorted(where.glob("chunk-*.npz")):
+        try:
+            with np.load(f, allow_pickle=False) as z:
+                parts.append({k: z[k] for k in z.files})
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError):
+            break  # a damaged chunk ends what can be trusted
+    if not parts:
+        raise LogError(f"{where}: the run was stopped before its first chunk was written "
+                       "(no ticks to read)")
+    keys: dict[str, None] = {}
+    for part in parts:
+        keys.update(dict.fromkeys(part))
+    data: dict[str, Array] = {}
+    for k in keys:
+        ref = next(part[k] for part in parts if k in part)
+        pieces = []
+        for part in parts:
+            n = part["t"].shape[0]
+            if k in part and part[k].shape[1:] == ref.shape[1:]:
+                pieces.append(part[k])
+            else:
+                pieces.append(np.full((n, *ref.shape[1:]), np.nan))
+        data[k] = np.concatenate(pieces)
+    missing = [name for name in _TICK_FIELDS if name not in data]
+    if missing:
+        raise LogError(f"{where}: chunks lack arrays {missing}")
+    n = int(data["t"].shape[0])
+    period = float(meta.get("period") or 0.0)
+    t_end = float(data["t"][-1]) + period
+    meta.update(
+        outcome="truncated",
+        reason=f"log truncated: the run stopped without saving its log (killed?); {n} ticks "
+        f"to t = {t_end:.3f} s kept in {len(parts)} chunks",
+        t_end=t_end,
+        ticks=n,
+    )
+    timing = {k[len(_TIMING):]: v for k, v in data.items() if k.startswith(_TIMING)}
+    predicted = {k[len(_PRED):]: v for k, v in data.items() if k.startswith(_PRED)}
+    stats = {k[len(_STATS):]: v for k, v in data.items() if k.startswith(_STATS)}
+    arrays = {name: data[name] for name in _TICK_FIELDS}
+    return RunLog(
+        meta=meta, timing=timing, predicted=predicted, stats=stats, command=data.get("command"),
+        final_qpos=data["qpos"][-1].copy(), final_qvel=data["qvel"][-1].copy(), **arrays,
+    )
+
+
 def load_log(path: str | Path) -> RunLog:
-    """Read a run log from its ``log.npz`` or from the run's output directory."""
+    """Read a run log from its ``log.npz`` or from the run's output directory; a run killed
+    before it saved ``log.npz`` is read from its chunks (outcome "truncated")."""
     p = Path(path)
     if p.is_dir():
         p = p / LOG_FILE
+    if not p.exists() and p.name == LOG_FILE and (p.parent / CHUNK_DIR).is_dir():
+        return _load_chunks(p.parent)
     if not p.exists():
         raise LogError(f"{p}: run log not found")
     try:

@@ -18,12 +18,23 @@ Timing (dt = ``sim.timestep``, k = period / dt physics steps per control period,
 
 Checks at every tick start (resolution: one tick): a NaN/inf state or a MuJoCo instability
 warning (MuJoCo resets the data on BADQPOS / BADQVEL / BADQACC, so warnings are checked after
-every ``mj_step`` call) stops the run with outcome "error"; the base height leaving
-target +- ``fall_band`` (target = ``target.base_height`` or the standing keyframe's) or a
-floor contact of any geom other than the two foot geoms is a fall (outcome "fell"). A
-controller exception or a non-finite / mis-sized torque stops the run ("error");
-``controller.max_consecutive_failures`` failed ticks in a row stop it ("failed"). The log is
-built and saved in a ``finally`` block, so it survives every stop, including KeyboardInterrupt.
+every ``mj_step`` call) stops the run with outcome "error"; the base height above the ground
+leaving target +- ``fall_band`` (target = ``target.base_height`` or the standing keyframe's)
+or a ground contact of any geom other than the two foot geoms is a fall (outcome "fell"). A
+measured state (what the controller is about to receive) that is non-finite or implausible
+(:func:`implausible_state`: an unnormalised quaternion, a base faster than
+:data:`PLAUSIBLE_BASE_SPEED`, joints far outside their range or faster than
+:data:`PLAUSIBLE_JOINT_SPEED` x their limit) stops the run ("error") with one line naming the
+tick and the entry. A controller exception or a non-finite / mis-sized torque stops the run
+("error"); ``controller.max_consecutive_failures`` failed ticks in a row stop it ("failed").
+The log is built and saved in a ``finally`` block, so it survives every stop, including
+KeyboardInterrupt; with an ``out_dir`` it is also written in chunks as the run goes
+(:func:`cfmpc.sim.log.start_log`), so a killed process keeps all but the last chunk.
+
+Plant (``plant``, :class:`cfmpc.sim.perturb.Plant`): the perturbed model to simulate instead
+of the robot's, the ground geoms and height (falls are judged against them), and the sensor
+model between the true state and the controller (state delay, noise). Without one the
+controller receives the true state of the robot's own model on the flat floor.
 
 Live input (``live``, e.g. the viewer's keyboard): polled at every tick start before the
 state is read, outside the controller's timing. A new velocity goes to the controller's
@@ -57,7 +68,8 @@ from numpy.typing import NDArray
 import cfmpc
 from cfmpc.config import Config, config_hash, to_dict
 from cfmpc.robot import Robot, mj_to_pin_q, mj_to_pin_v
-from cfmpc.sim.log import LogRecorder, RunLog, save_log
+from cfmpc.sim.log import CHUNK_TICKS, LogRecorder, RunLog, save_log, start_log
+from cfmpc.sim.perturb import Plant
 from cfmpc.sim.types import (
     ControllerLike,
     LiveCommand,
@@ -72,6 +84,11 @@ from cfmpc.sim.types import (
 
 __all__ = [
     "FALL_BAND",
+    "PLAUSIBLE_BASE_SPEED",
+    "PLAUSIBLE_BASE_RATE",
+    "PLAUSIBLE_JOINT_SPEED",
+    "PLAUSIBLE_JOINT_MARGIN",
+    "implausible_state",
     "Simulation",
     "simulate",
     "initial_state",
@@ -82,6 +99,13 @@ __all__ = [
 
 #: Allowed base-height deviation from the target before a run counts as fallen (m).
 FALL_BAND = 0.10
+#: Largest plausible measured base speed (m/s) and angular speed (rad/s) of a walking biped.
+PLAUSIBLE_BASE_SPEED = 20.0
+PLAUSIBLE_BASE_RATE = 50.0
+#: Largest plausible measured joint speed, as a multiple of the joint's velocity limit (-).
+PLAUSIBLE_JOINT_SPEED = 10.0
+#: Largest plausible measured excursion of a joint beyond its range (rad).
+PLAUSIBLE_JOINT_MARGIN = 1.0
 _EPS = 1e-9
 _BAD_WARNINGS = tuple(
     (int(getattr(mujoco.mjtWarning, name)), name[len("mjWARN_") :])
@@ -143,25 +167,72 @@ def initial_state(
     return d, {"seed": sim.seed, "dq_joints": dq.tolist(), "dv": dv.tolist()}
 
 
-def foot_contact_forces(
-    model: mujoco.MjModel, data: mujoco.MjData, floor: int, feet: Sequence[int]
-) -> NDArray[np.float64]:
-    """Floor force on each foot geom, world frame (N), shape (len(feet), 3).
+def implausible_state(
+    robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64]
+) -> str | None:
+    """Why a measured Pinocchio state (q, v) cannot be a walking robot's, or None.
 
-    Sum over the floor contacts of each foot of ``mj_contactForce`` (normal + tangential, in
-    the contact frame) rotated to the world; the sign makes it the force ON the foot.
+    Non-finite entries; a base quaternion of norm off 1 by more than 1e-3; a base faster than
+    :data:`PLAUSIBLE_BASE_SPEED` (m/s) or :data:`PLAUSIBLE_BASE_RATE` (rad/s); a joint more
+    than :data:`PLAUSIBLE_JOINT_MARGIN` (rad) outside its range or faster than
+    :data:`PLAUSIBLE_JOINT_SPEED` x its velocity limit. The text names the entry and its value.
+    """
+    if q.shape != (robot.nq,) or v.shape != (robot.nv,):
+        return f"shapes q {q.shape}, v {v.shape}, expected ({robot.nq},), ({robot.nv},)"
+    for name, arr in (("q", q), ("v", v)):
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            return f"{name}[{bad[0]}] = {arr[bad[0]]!r} is not finite"
+    norm = float(np.linalg.norm(q[3:7]))
+    if abs(norm - 1.0) > 1e-3:
+        return f"base quaternion q[3:7] has norm {norm:.6g}, not 1"
+    lin, ang = float(np.linalg.norm(v[0:3])), float(np.linalg.norm(v[3:6]))
+    if lin > PLAUSIBLE_BASE_SPEED:
+        return f"base speed |v[0:3]| = {lin:.4g} m/s exceeds {PLAUSIBLE_BASE_SPEED:g} m/s"
+    if ang > PLAUSIBLE_BASE_RATE:
+        return f"base angular speed |v[3:6]| = {ang:.4g} rad/s exceeds {PLAUSIBLE_BASE_RATE:g}"
+    qj, vj = q[7:], v[6:]
+    out = np.maximum(robot.q_min - qj, qj - robot.q_max)
+    j = int(np.argmax(out))
+    if out[j] > PLAUSIBLE_JOINT_MARGIN:
+        return (
+            f"joint {robot.joint_names[j]} (q[{7 + j}]) = {qj[j]:.4g} rad is "
+            f"{out[j]:.3g} rad outside its range [{robot.q_min[j]:.3g}, {robot.q_max[j]:.3g}]"
+        )
+    ratio = np.abs(vj) / robot.v_max
+    j = int(np.argmax(ratio))
+    if ratio[j] > PLAUSIBLE_JOINT_SPEED:
+        return (
+            f"joint {robot.joint_names[j]} velocity (v[{6 + j}]) = {vj[j]:.4g} rad/s exceeds "
+            f"{PLAUSIBLE_JOINT_SPEED:g} x its limit {robot.v_max[j]:g} rad/s"
+        )
+    return None
+
+
+def foot_contact_forces(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    floor: int | Sequence[int],
+    feet: Sequence[int],
+) -> NDArray[np.float64]:
+    """Ground force on each foot geom, world frame (N), shape (len(feet), 3).
+
+    floor: the ground geom id, or several (terrain). Sum over the ground contacts of each
+    foot of ``mj_contactForce`` (normal + tangential, in the contact frame) rotated to the
+    world; the sign makes it the force ON the foot.
     """
     out = np.zeros((len(feet), 3))
     ncon = data.ncon
     if ncon == 0:
         return out
+    ground = (floor,) if isinstance(floor, int | np.integer) else tuple(floor)
     g1, g2, frame = data.contact.geom1, data.contact.geom2, data.contact.frame
     f6 = np.zeros(6)
     for i in range(ncon):
         a, b = int(g1[i]), int(g2[i])
-        if a == floor:
+        if a in ground:
             other, sign = b, 1.0  # the normal points from geom1 (floor) to geom2 (foot)
-        elif b == floor:
+        elif b in ground:
             other, sign = a, -1.0
         else:
             continue
@@ -197,7 +268,9 @@ class Simulation:
     to measure the controller's step (and hence the realtime delay), inject a fake one for
     deterministic tests; initial_tau: joint torques
     (N m) acting before the first torque arrives in realtime mode (default zero);
-    fall_band: allowed base-height deviation (m); meta: extra metadata for the log.
+    fall_band: allowed base-height deviation (m); meta: extra metadata for the log; plant:
+    the perturbed plant (:class:`~cfmpc.sim.perturb.Plant`, built for ``sim.timestep``);
+    chunk_ticks: ticks per log chunk written as the run goes (with an ``out_dir``).
     """
 
     def __init__(
@@ -214,6 +287,8 @@ class Simulation:
         initial_tau: NDArray[np.float64] | None = None,
         fall_band: float = FALL_BAND,
         meta: dict[str, Any] | None = None,
+        plant: Plant | None = None,
+        chunk_ticks: int = CHUNK_TICKS,
     ) -> None:
         self.robot = robot
         self.controller = controller
@@ -229,8 +304,21 @@ class Simulation:
         self.clock = clock
         self.fall_band = float(fall_band)
         self.extra_meta = dict(meta or {})
+        self.plant = plant
+        self.chunk_ticks = int(chunk_ticks)
 
-        self.model = copy.copy(robot.mj_model)  # the robot's model stays untouched
+        if plant is not None:
+            if plant.robot is not robot:
+                raise SimError("plant: built for another robot object than the simulation's")
+            if abs(plant.timestep - cfg.sim.timestep) > 1e-15:
+                raise SimError(
+                    f"plant: built for timestep {plant.timestep!r} s, the run uses "
+                    f"sim.timestep = {cfg.sim.timestep!r} s"
+                )
+            self.model = plant.model
+            self.extra_meta.setdefault("plant", plant.describe())
+        else:
+            self.model = copy.copy(robot.mj_model)  # the robot's model stays untouched
         self.model.opt.timestep = cfg.sim.timestep
         self.dt = float(cfg.sim.timestep)
         self.steps_per_tick = round(cfg.controller.period / self.dt)
@@ -251,6 +339,8 @@ class Simulation:
         self._feet = tuple(robot.mj_foot_geom_ids[s] for s in robot.sides)
         self._soles = [robot.mj_sole_site_ids[s] for s in robot.sides]
         self._floor = robot.mj_floor_geom_id
+        self._ground = plant.ground_geoms if plant is not None else (self._floor,)
+        self._ground_set = frozenset(self._ground)
         self._base = robot.mj_base_body_id
 
         self._schedule_pushes()
@@ -346,9 +436,16 @@ class Simulation:
             if self.pushes:
                 d.xfrc_applied[self._base, :3] = self._push_force(self.step)
             w0 = time.perf_counter()
-            mujoco.mj_step(self.model, d, nstep=nxt - self.step)
+            plant = self.plant
+            if plant is not None and plant.per_step:  # the sensor keeps every step's state
+                for _ in range(nxt - self.step):
+                    mujoco.mj_step(self.model, d)
+                    plant.record(d)
+                self.physics_calls += nxt - self.step
+            else:
+                mujoco.mj_step(self.model, d, nstep=nxt - self.step)
+                self.physics_calls += 1
             self.physics_wall_s += time.perf_counter() - w0
-            self.physics_calls += 1
             self.step = nxt
             self._check_warnings(d)
 
@@ -359,15 +456,20 @@ class Simulation:
 
     def _fall_reason(self, d: mujoco.MjData) -> str | None:
         z = float(d.qpos[2])
-        if abs(z - self.target_height) > self.fall_band:
+        ground = 0.0
+        if self.plant is not None:
+            ground = self.plant.ground_height(float(d.qpos[0]), float(d.qpos[1]))
+        if abs(z - ground - self.target_height) > self.fall_band:
+            above = f" ({z - ground:.3f} m above the ground)" if ground else ""
             return (
-                f"base height {z:.3f} m left the band {self.target_height:.3f} +- "
+                f"base height {z:.3f} m{above} left the band {self.target_height:.3f} +- "
                 f"{self.fall_band:.2f} m"
             )
         g1, g2 = d.contact.geom1, d.contact.geom2
+        ground_ids = self._ground_set
         for i in range(d.ncon):
             a, b = int(g1[i]), int(g2[i])
-            other = b if a == self._floor else a if b == self._floor else -1
+            other = b if a in ground_ids else a if b in ground_ids else -1
             if other >= 0 and other not in self._feet:
                 name = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, other)
                 return f"geom {name or f'#{other}'!r} touched the floor"
@@ -424,7 +526,11 @@ class Simulation:
         self.data, self.step = d, 0
         meta = self._meta(command_line)
         meta["initial_perturbation"] = perturbation
-        rec = LogRecorder(nq=r.nq, nv=r.nv, nq_mj=self.model.nq, nj=r.nj, nu=r.nu, meta=meta)
+        chunks = start_log(out_dir, meta) if out_dir is not None else None
+        rec = LogRecorder(nq=r.nq, nv=r.nv, nq_mj=self.model.nq, nj=r.nj, nu=r.nu, meta=meta,
+                          chunk_dir=chunks, chunk_ticks=self.chunk_ticks)
+        if self.plant is not None:
+            self.plant.reset(d)
         outcome, reason, detail = "completed", None, None
         fall_time: float | None = None
         ctrl_now = self._ctrl_initial.copy()
@@ -469,6 +575,8 @@ class Simulation:
                     if was_reset:
                         ctrl_now = self._ctrl_initial.copy()
                         fails = 0
+                        if self.plant is not None:
+                            self.plant.reset(d)
                         try:
                             self.controller.reset(
                                 t, mj_to_pin_q(d.qpos), mj_to_pin_v(d.qpos, d.qvel)
@@ -480,8 +588,18 @@ class Simulation:
                                 traceback.format_exc(),
                             ) from exc
                 qpos, qvel = d.qpos.copy(), d.qvel.copy()
-                q, v = mj_to_pin_q(qpos), mj_to_pin_v(qpos, qvel)
-                contact = foot_contact_forces(self.model, d, self._floor, self._feet)
+                if self.plant is None:
+                    q, v = mj_to_pin_q(qpos), mj_to_pin_v(qpos, qvel)
+                else:
+                    q, v = self.plant.measure(qpos, qvel)
+                bad = implausible_state(r, q, v)
+                if bad is not None:
+                    raise _Stop(
+                        "error",
+                        f"measured state at tick {len(rec)} (t = {t:.3f} s): {bad}; the "
+                        "controller was not called",
+                    )
+                contact = foot_contact_forces(self.model, d, self._ground, self._feet)
                 heights = d.site_xpos[self._soles, 2].copy()
                 push = self._push_force(self.step)
 
@@ -617,6 +735,8 @@ def simulate(
     fall_band: float = FALL_BAND,
     meta: dict[str, Any] | None = None,
     command_line: Sequence[str] | None = None,
+    plant: Plant | None = None,
+    chunk_ticks: int = CHUNK_TICKS,
 ) -> RunLog:
     """Run one closed-loop simulation (see :class:`Simulation`); saves to ``out_dir`` if given."""
     sim = Simulation(
@@ -631,5 +751,7 @@ def simulate(
         initial_tau=initial_tau,
         fall_band=fall_band,
         meta=meta,
+        plant=plant,
+        chunk_ticks=chunk_ticks,
     )
     return sim.run(out_dir, command_line)
