@@ -18,10 +18,24 @@ from cfmpc.config import Config
 if TYPE_CHECKING:
     from cfmpc.sim.log import RunLog
 
-__all__ = ["summarize", "yaw_of_qpos", "heading_velocity", "MEAN_SPEED_WINDOW"]
+__all__ = [
+    "summarize",
+    "yaw_of_qpos",
+    "heading_velocity",
+    "base_velocity",
+    "TRACKING_REL_TOL",
+    "TRACKING_ABS_TOL",
+    "command_segments",
+    "tracking",
+    "MEAN_SPEED_WINDOW",
+]
 
 #: Window of ``mean_speed_mps`` at the end of the run (s).
 MEAN_SPEED_WINDOW = 3.0
+#: Tracking tolerance: this fraction of the commanded value (-) ...
+TRACKING_REL_TOL = 0.10
+#: ... or these absolute errors (vx, vy in m/s; wz in rad/s), whichever is larger.
+TRACKING_ABS_TOL = (0.02, 0.02, 0.03)
 
 
 def yaw_of_qpos(qpos: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -36,6 +50,87 @@ def heading_velocity(qpos: NDArray[np.float64], qvel: NDArray[np.float64]) -> ND
     c, s = np.cos(yaw), np.sin(yaw)
     vx, vy = qvel[..., 0], qvel[..., 1]
     return np.stack([c * vx + s * vy, -s * vx + c * vy], axis=-1)
+
+
+def base_velocity(qpos: NDArray[np.float64], qvel: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The simulated base motion as commanded quantities, shape (..., 3): forward and lateral
+    velocity in the heading frame (m/s) and the yaw rate (world z angular velocity, rad/s),
+    from MuJoCo states (not from any controller estimate)."""
+    w, x, y, z = (qpos[..., i] for i in range(3, 7))
+    row = np.stack([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+                   axis=-1)  # third row of R (world from base)
+    wz = np.sum(row * qvel[..., 3:6], axis=-1)
+    return np.concatenate([heading_velocity(qpos, qvel), wz[..., None]], axis=-1)
+
+
+def command_segments(
+    t: NDArray[np.float64], command: NDArray[np.float64], min_duration: float
+) -> list[tuple[int, int]]:
+    """Tick ranges [i0, i1) over which the command (n, 3) is constant for at least
+    ``min_duration`` s (t: tick times, s)."""
+    n = len(t)
+    if n == 0:
+        return []
+    change = np.flatnonzero(np.any(np.abs(np.diff(command, axis=0)) > 1e-12, axis=1)) + 1
+    bounds = [0, *change.tolist(), n]
+    dt = float(t[1] - t[0]) if n > 1 else 0.0
+    return [(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)
+            if (b - a) * dt >= min_duration - 1e-9]
+
+
+def tracking(
+    log: RunLog, cycle: float, *, min_duration: float | None = None
+) -> list[dict[str, Any]]:
+    """Steady tracking error and settling time of every constant-command segment of a run.
+
+    The measured motion is :func:`base_velocity` (true MuJoCo state); within a gait cycle it
+    oscillates, so it is averaged over whole cycles (``cycle``, s). Per segment (the command
+    constant for at least ``min_duration`` s, default 3 cycles), per component (vx, vy, wz):
+    ``steady`` = mean over the segment's second half cut to whole cycles, ``error`` = steady -
+    command, ``ok`` = |error| <= max(TRACKING_REL_TOL |command|, TRACKING_ABS_TOL), and
+    ``settle_s`` = time from the segment start until the centred one-cycle mean enters that band
+    for good (None if it never does before the segment's last half cycle). JSON-ready.
+    """
+    n = log.n_ticks
+    if n < 2:
+        return []
+    t = np.asarray(log.t, dtype=float)
+    dt = float(t[1] - t[0])
+    per = max(1, round(cycle / dt))
+    vel = base_velocity(log.qpos, log.qvel)
+    cmd = np.asarray(log.command, dtype=float)
+    out = []
+    for i0, i1 in command_segments(t, cmd, 3.0 * cycle if min_duration is None else min_duration):
+        c = cmd[i0]
+        length = i1 - i0
+        cycles = max(1, (length // 2) // per)
+        s0 = i1 - cycles * per
+        steady = vel[s0:i1].mean(axis=0)
+        tol = np.maximum(TRACKING_REL_TOL * np.abs(c), TRACKING_ABS_TOL)
+        err = steady - c
+        # centred one-cycle mean over the segment (valid from i0 + per/2 to i1 - per/2)
+        kernel = np.ones(per) / per
+        settle: list[float | None] = []
+        for k in range(3):
+            avg = np.convolve(vel[i0:i1, k], kernel, mode="valid")  # avg[j]: ticks j..j+per-1
+            inside = np.abs(avg - c[k]) <= tol[k]
+            if inside.size == 0 or not inside[-1]:
+                settle.append(None)
+                continue
+            last_out = np.flatnonzero(~inside)
+            j = 0 if last_out.size == 0 else int(last_out[-1]) + 1
+            settle.append(float(j * dt))  # the first window inside for good starts at tick j
+        out.append({
+            "t_start": float(t[i0]),
+            "t_end": float(t[i1 - 1] + dt),
+            "command": c.tolist(),
+            "steady": steady.tolist(),
+            "error": err.tolist(),
+            "tolerance": tol.tolist(),
+            "ok": (np.abs(err) <= tol).tolist(),
+            "settle_s": settle,
+        })
+    return out
 
 
 def _f(x: float) -> float | None:

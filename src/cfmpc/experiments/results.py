@@ -42,6 +42,8 @@ shared_workers      the "shared machine" marker: peak number of sweep runs that 
                     many runs competed for the host's cores.
 wall_s              wall time of the run (s)
 finished_at         UTC time the run finished (ISO 8601)
+extra               JSON object of a walk function's own results (the summary's ``extra``,
+                    e.g. :mod:`cfmpc.experiments.robustness`'s per-scenario measurements)
 ==================  =========================================================================
 
 A run is identified by :func:`row_key` = (params, repeat, config_hash); a rerun of a sweep skips
@@ -117,6 +119,7 @@ RESULT_COLUMNS: tuple[str, ...] = (
     "shared_workers",
     "wall_s",
     "finished_at",
+    "extra",
 )
 
 #: Plotted metrics: column and axis label (units), in panel order (paper Figs. 2-4).
@@ -132,7 +135,7 @@ REALTIME_STATISTIC = "mean"
 
 _INT = {"repeat", "seed", "fallbacks", "jobs", "shared_workers"}
 _BOOL = {"fell", "realtime_capable"}
-_JSON = {"params"}
+_JSON = {"params", "extra"}
 _FLOAT = {
     "fall_time_s",
     "duration_s",
@@ -188,7 +191,8 @@ def summary_columns(summary: Mapping[str, Any]) -> dict[str, Any]:
     """Columns of a walk summary (:func:`cfmpc.experiments.metrics.summarize` keys).
 
     ``solve_ms`` is a mapping with ``mean`` / ``median`` / ``p95`` / ``max`` (ms); missing
-    entries become ``None``. Non-finite numbers become ``None``.
+    entries become ``None``. Non-finite numbers become ``None``. A mapping ``extra`` becomes
+    the JSON column ``extra`` (it must be JSON-ready).
     """
     solve = summary.get("solve_ms") or {}
     if not isinstance(solve, Mapping):
@@ -213,6 +217,7 @@ def summary_columns(summary: Mapping[str, Any]) -> dict[str, Any]:
         "height_rmse_m": _number(summary.get("height_rmse_m")),
         "velocity_rmse_mps": _number(summary.get("velocity_rmse_mps")),
         "fallbacks": None if fallbacks is None else int(fallbacks),
+        "extra": dict(extra) if isinstance(extra := summary.get("extra"), Mapping) else None,
     }
 
 

@@ -109,6 +109,7 @@ __all__ = [
     "execute_run",
     "plan_sweep",
     "run_sweep",
+    "run_tasks",
     "describe_presets",
     "cli_sweep",
 ]
@@ -448,6 +449,9 @@ class RunTask:
     log_dir: str | None = None
     engine: str = "inline"
     jobs: int = 1
+    scenario: Mapping[str, Any] | None = None
+    """Plain data handed to the walk function as ``walk_fn(cfg, scenario)`` (None:
+    ``walk_fn(cfg)``), for runs that differ by more than their config (robustness scenarios)."""
 
     @property
     def key(self) -> tuple[str, int, str]:
@@ -717,8 +721,12 @@ def execute_run(task: RunTask, walk_fn: WalkFn | None = None) -> dict[str, Any]:
     try:
         cfg = task.build_config()
         if walk_fn is None:
+            if task.scenario is not None:
+                raise CfmpcError("a run with a scenario needs a walk function for it")
             out = Path(task.log_dir) / task.config_hash[:16] if task.log_dir else None
             summary = default_walk(cfg, out_dir=out)
+        elif task.scenario is not None:
+            summary = walk_fn(cfg, task.scenario)  # type: ignore[call-arg]
         else:
             summary = walk_fn(cfg)
         if not isinstance(summary, Mapping):
@@ -741,12 +749,14 @@ class _Progress:
     """A bar of finished runs with the tally (:mod:`cfmpc.progress`: tqdm, on a terminal
     only)."""
 
-    def __init__(self, total: int, enabled: bool, stream: TextIO | None = None) -> None:
+    def __init__(
+        self, total: int, enabled: bool, stream: TextIO | None = None, label: str = "sweep"
+    ) -> None:
         self.total = total
         self.done = 0
         self.counts: Counter[str] = Counter()
         progress = Progress.for_cli(quiet=not enabled or total <= 0, stream=stream)
-        self._bar = progress.bar("sweep", total=total, unit="run")
+        self._bar = progress.bar(label, total=total, unit="run")
 
     def update(self, row: Mapping[str, Any], label: str) -> None:
         self.done += 1
@@ -992,13 +1002,51 @@ def run_sweep(
     kept); retry_errors: rerun runs whose latest row is an error. Raises :class:`SweepInterrupted`
     (a KeyboardInterrupt) when interrupted; the finished runs stay in the file.
     """
+    return run_tasks(
+        expand_runs(spec, base, repeats),
+        out,
+        base=base,
+        walk_fn=walk_fn,
+        prebuild=prebuild,
+        jobs=jobs,
+        ray_address=ray_address,
+        cache_dir=cache_dir,
+        runs_dir=runs_dir,
+        log_dir=log_dir,
+        retry_errors=retry_errors,
+        progress=progress,
+        stream=stream,
+    )
+
+
+def run_tasks(
+    tasks: Sequence[RunTask],
+    out: str | Path,
+    *,
+    base: Config | None = None,
+    walk_fn: WalkFn | Callable[..., Mapping[str, Any]] | None = None,
+    prebuild: PrebuildFn | Literal["auto"] | None = "auto",
+    jobs: int | None = None,
+    ray_address: str | None = None,
+    cache_dir: str | Path | None = None,
+    runs_dir: str | Path | None = None,
+    log_dir: str | Path | None = None,
+    retry_errors: bool = False,
+    progress: bool = True,
+    stream: TextIO | None = None,
+    bar_label: str = "sweep",
+) -> SweepReport:
+    """:func:`run_sweep` for runs built by the caller (e.g. with a ``scenario`` each): run
+    every task whose key is not in the results yet, one row per finished run. base: the fixed
+    config, written next to the results (optional); bar_label: the progress bar's name; the
+    other arguments as in :func:`run_sweep`."""
     stream = stream if stream is not None else sys.stderr
     if walk_fn is None:
         _real_walk()  # fail before any run when the closed loop is not available
     jobs = default_jobs() if jobs is None else jobs
     if jobs < 1:
         raise ConfigError(f"--jobs: must be >= 1, got {jobs}")
-    tasks = expand_runs(spec, base, repeats)
+    tasks = list(tasks)
     path = results_path(out)
     with ResultsWriter(path, retry_errors=retry_errors) as writer:
         pending = [t for t in tasks if t.key not in writer.done]
@@ -1008,7 +1056,8 @@ def run_sweep(
                 f"{path}: older header without {', '.join(writer.missing_columns)}; "
                 "those columns are not written\n"
             )
-        _write_base_config(path.parent, base)
+        if base is not None:
+            _write_base_config(path.parent, base)
         if not pending:
             return report
         engine = "ray" if ray_address else ("process" if jobs > 1 else "inline")
@@ -1031,7 +1080,7 @@ def run_sweep(
             )
             for t in pending
         ]
-        bar = _Progress(len(pending), progress, stream)
+        bar = _Progress(len(pending), progress, stream, bar_label)
 
         def on_result(task: RunTask, row: dict[str, Any]) -> None:
             writer.append(row)
