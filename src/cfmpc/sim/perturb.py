@@ -431,8 +431,8 @@ def _build_model(
         m.geom_friction[gid] = m.geom_friction[robot.mj_floor_geom_id]
     _apply_payload(m, robot, p)
     _apply_link_error(m, p)
-    joints = [j for j in range(m.njnt) if m.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE,
-                                                          mujoco.mjtJoint.mjJNT_SLIDE)]
+    scalar = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    joints = [j for j in range(m.njnt) if int(m.jnt_type[j]) in scalar]
     for j in joints:
         dof = int(m.jnt_dofadr[j])
         m.dof_damping[dof] += p.joint_damping
