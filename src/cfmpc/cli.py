@@ -10,6 +10,7 @@ import argparse
 import os
 import sys
 from collections.abc import Callable, Mapping
+from pathlib import Path
 
 from cfmpc.errors import CfmpcError
 
@@ -23,6 +24,7 @@ __all__ = [
     "cmd_replay",
     "WALK_OVERRIDES",
     "cmd_sweep",
+    "cmd_robustness",
     "cmd_plot",
     "cmd_bench",
 ]
@@ -416,6 +418,7 @@ def cmd_walk(args: argparse.Namespace) -> int:
     from cfmpc.progress import Progress
     from cfmpc.robot import load_robot
     from cfmpc.sim import Push, load_controller_factory, run_walk
+    from cfmpc.sim.log import check_out_dir
     from cfmpc.sim.render import gl_backend
     from cfmpc.sim.viewer import open_interactive_viewer
     from cfmpc.sim.walk import default_out_dir
@@ -431,10 +434,13 @@ def cmd_walk(args: argparse.Namespace) -> int:
         video = _video_options(args) if args.video else None
         if video is not None:
             gl_backend()  # no OpenGL: fail before the run, not after it
+        out = default_out_dir() if args.out is None else args.out
+        check_out_dir(out, "--out")
+        if args.json:
+            check_out_dir(Path(args.json).parent, "--json")
     except CfmpcError as exc:
         return _walk_error(exc)
 
-    out = default_out_dir() if args.out is None else args.out
     viewer = open_interactive_viewer(robot, cfg) if args.viewer else None
     progress = Progress.for_cli(quiet=args.quiet)
     bar = progress.bar("walk", total=cfg.sim.duration, unit="s", decimals=2)
@@ -621,8 +627,12 @@ def _one_line_error(prog: str, exc: object) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """`cfmpc sweep [PRESET] [--grid ...]`: exit 0 / 1 (crashed runs) / 2 (usage) / 130."""
     from cfmpc.experiments.sweep import SweepInterrupted, cli_sweep
+    from cfmpc.sim.log import check_out_dir
 
     try:
+        if args.out and not (args.list or args.dry_run):
+            out = Path(args.out)
+            check_out_dir(out.parent if out.suffix.lower() == ".csv" else out, "--out")
         return cli_sweep(args)
     except CfmpcError as exc:
         return _one_line_error("cfmpc sweep", exc)
@@ -634,28 +644,133 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return 130
 
 
+# ---------------------------------------------------------------------------------------------
+# robustness (body in cfmpc.experiments.robustness)
+
+
+def _add_robustness(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "robustness",
+        help="scenario suite on perturbed plants: success rates and limits (pushes, model "
+        "mismatch, latency, noise, contact, commands)",
+        description="Walk the unchanged controller on perturbed simulated plants (pushes "
+        "bisected per direction and gait phase, payload, link errors, damping, friction, "
+        "torque constant, state / torque delay, noise, ground friction, slopes, steps, soft "
+        "floor, command steps and ramps) on the sweep engine (resumable results.csv, process "
+        "pool or Ray, progress bars) and write report.md, report.json and plots/*.png to "
+        "--out. Exit 0 when every run is recorded (falls are findings), 1 if some crashed, 2 "
+        "for bad arguments, 130 when interrupted (rerun the same command to resume).",
+    )
+    p.add_argument("--suite", default="quick", help="quick (CI-sized) | full (default quick)")
+    p.add_argument("--family", action="append", default=[], metavar="NAME",
+                   help="only this family (repeatable): pushes mismatch latency contact commands")
+    p.add_argument("--only", action="append", default=[], metavar="SET",
+                   help="only this set (repeatable): a level set's name (payload, friction, "
+                   "...), push or commands")
+    p.add_argument("--seeds", type=int, help="at most this many seeds per level")
+    p.add_argument("--directions", type=int, help="push directions, evenly spaced from 0 deg")
+    p.add_argument("--phase", action="append", default=[], metavar="PHASE",
+                   help="only these push phases (repeatable or comma-separated): "
+                   "ss_left_early ss_left_late ss_right_early ss_right_late ds")
+    p.add_argument("--config", metavar="FILE", help="TOML config (default: configs/paper.toml)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="config override (repeatable)")
+    p.add_argument("--robot", help="robot name or folder [sim.robot]")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: out/robustness-SUITE)")
+    p.add_argument("--jobs", type=int, help="parallel runs (default 1)")
+    p.add_argument("--ray", metavar="ADDRESS", help="run as Ray tasks there ('local': start one)")
+    p.add_argument("--cache-dir", metavar="DIR", help="compiled-problem cache")
+    p.add_argument("--walk", metavar="MODULE:FUNC",
+                   help="walk function (cfg, scenario) -> summary (a stand-in, for tests)")
+    p.add_argument("--keep-logs", action="store_true", help="keep every run's log in OUT/logs")
+    p.add_argument("--retry-errors", action="store_true", help="rerun runs recorded as errors")
+    p.add_argument("--dry-run", action="store_true", help="list the first round's runs and stop")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_robustness)
+
+
+def cmd_robustness(args: argparse.Namespace) -> int:
+    """`cfmpc robustness [--suite quick|full] ...`: exit 0 / 1 (crashed runs) / 2 / 130."""
+    from cfmpc.experiments.robustness import cli_robustness
+    from cfmpc.experiments.sweep import SweepInterrupted
+
+    prog = "cfmpc robustness"
+    try:
+        return cli_robustness(args)
+    except CfmpcError as exc:
+        return _one_line_error(prog, exc)
+    except (SweepInterrupted, KeyboardInterrupt):
+        print(f"{prog}: interrupted; rerun the same command to resume", file=sys.stderr)
+        return 130
+
+
 def _add_plot(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "plot",
-        help="draw sweep figures (paper Figs. 2-4) from a results file",
-        description="One PNG per swept key: solve time (real-time limit), NLP cost, height and "
-        "velocity error vs the swept value, mean +- std over repeats, real-time-capable "
-        "settings green, falls as red crosses.",
+        help="draw figures of sweep results, a robustness report or a walk log",
+        description="A sweep results CSV: one PNG per swept key (paper Figs. 2-4: solve time "
+        "with the real-time limit, NLP cost, height and velocity error vs the swept value, "
+        "mean +- std over repeats, real-time-capable settings green, falls as red crosses). A "
+        "robustness folder (or its report.json): its plots/*.png. A walk log (run folder or "
+        "log.npz, also a killed run's truncated log): the walk plots.",
     )
-    p.add_argument("results", help="results CSV written by cfmpc sweep")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: the CSV's folder)")
+    p.add_argument("results", help="results CSV, robustness folder / report.json, or walk log")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: next to the input)")
     p.add_argument("--key", action="append", default=[], help="only this swept key (repeatable)")
     p.set_defaults(func=cmd_plot)
 
 
-def cmd_plot(args: argparse.Namespace) -> int:
-    """`cfmpc plot RESULTS [--out DIR]`: write <key>.png per swept key; exit 0 / 2."""
-    from cfmpc.experiments.sweep_plots import cli_plot
+def _plot_kind(path: str) -> str:
+    from cfmpc.experiments.robustness import REPORT_FILE
+    from cfmpc.sim.log import CHUNK_DIR, LOG_FILE
 
+    p = Path(path)
+    if p.is_dir():
+        if (p / REPORT_FILE).exists():
+            return "robustness"
+        if (p / LOG_FILE).exists() or (p / CHUNK_DIR).is_dir():
+            return "log"
+        return "results"
+    if p.name == REPORT_FILE or p.suffix == ".json":
+        return "robustness"
+    if p.suffix == ".npz":
+        return "log"
+    return "results"
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    """`cfmpc plot RESULTS|REPORT|LOG [--out DIR]`: write the PNGs, print their paths; 0 / 2."""
+    prog = "cfmpc plot"
     try:
-        return cli_plot(args)
+        kind = _plot_kind(args.results)
+        if kind == "results":
+            from cfmpc.experiments.sweep_plots import cli_plot
+
+            return cli_plot(args)
+        if args.key:
+            raise CfmpcError(f"--key: only for sweep results, not a {kind} ({args.results})")
+        if kind == "robustness":
+            from cfmpc.experiments.robustness import load_report, plot_report
+
+            report = load_report(args.results)
+            src = Path(args.results)
+            folder = src if src.is_dir() else src.parent
+            paths = plot_report(report, Path(args.out) if args.out else folder / "plots")
+        else:
+            from cfmpc.experiments.walk_plots import plot_run
+            from cfmpc.sim.log import load_log
+
+            log = load_log(args.results)
+            src = Path(args.results)
+            folder = src if src.is_dir() else src.parent
+            paths = plot_run(log, Path(args.out) if args.out else folder / "plots")
+            if log.outcome == "truncated":
+                print(f"{prog}: {args.results}: {log.reason}", file=sys.stderr)
     except CfmpcError as exc:
-        return _one_line_error("cfmpc plot", exc)
+        return _one_line_error(prog, exc)
+    for path in paths:
+        print(path)
+    return 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -721,6 +836,7 @@ _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     _add_walk,
     _add_replay,
     _add_sweep,
+    _add_robustness,
     _add_plot,
     _add_bench,
 )

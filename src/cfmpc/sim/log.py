@@ -74,6 +74,7 @@ __all__ = [
     "LogError",
     "RunLog",
     "LogRecorder",
+    "check_out_dir",
     "start_log",
     "save_log",
     "load_log",
@@ -385,6 +386,24 @@ def _write_meta(out: Path, meta: Mapping[str, Any]) -> str:
     tmp_meta.write_text(text + "\n")
     os.replace(tmp_meta, out / META_FILE)
     return text
+
+
+def check_out_dir(folder: str | Path, flag: str = "--out") -> Path:
+    """Create ``folder`` (with its parents) and check that a file can be written in it;
+    :class:`LogError` naming ``flag`` and the folder otherwise (before any run starts)."""
+    import tempfile
+
+    p = Path(folder)
+    try:
+        if p.exists() and not p.is_dir():
+            raise NotADirectoryError(20, "exists and is not a folder")
+        p.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".cfmpc-write-", dir=p)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise LogError(f"{flag} {p}: cannot write there: {exc.strerror or exc}") from None
+    return p
 
 
 def start_log(out_dir: str | Path, meta: Mapping[str, Any]) -> Path:
