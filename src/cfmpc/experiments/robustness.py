@@ -534,7 +534,7 @@ def scenario_walk(
 ) -> dict[str, Any]:
     """Walk one scenario (a RunTask's ``scenario``) and return the walk summary
     (:func:`cfmpc.experiments.metrics.summarize`) with ``extra``: success, fall time and
-    reason, the plant's mass, the deepest sole penetration below the ground (m), and per
+    reason, the plant's mass, the deepest sole penetration below a flat ground (m), and per
     kind the push (its yaw at the push, deg) or the command tracking
     (:func:`cfmpc.experiments.metrics.tracking`). The log goes to ``out_dir`` if given."""
     from cfmpc.controller import make_controller
@@ -560,8 +560,8 @@ def scenario_walk(
     solve = np.asarray(log.solve_s, dtype=float)
     solve = solve[np.isfinite(solve)]
     summary["solve_ms"]["mean"] = 1e3 * float(solve.mean()) if solve.size else None
-    ground = np.array([plant.ground_height(float(x), float(y)) for x, y in log.qpos[:, :2]])
-    pen = ground[:, None] - np.asarray(log.foot_height)  # > 0: sole below the ground
+    # sole below the flat ground (> 0); not judged on terrain (the soles' xy are not logged)
+    pen = -np.asarray(log.foot_height) if plant.terrain.flat else np.zeros(0)
     extra: dict[str, Any] = {
         "success": log.outcome == "completed",
         "outcome": log.outcome,
