@@ -415,6 +415,7 @@ class _Builder:
         self.base_hash = config_hash(base)
         self.sweep = f"robustness-{suite.name}"
         self._index = 0
+        self._configs: dict[tuple[Any, ...], tuple[dict[str, Any], str, str, float]] = {}
 
     def task(self, params: dict[str, Any], scenario: dict[str, Any], *, seed: int,
              repeat: int, duration: float, perturbed_init: bool,
@@ -427,13 +428,17 @@ class _Builder:
                 over["sim.init_v_std"] = DEFAULT_INIT_V_STD
         if target is not None:
             over.update({"target.vx": target[0], "target.vy": target[1], "target.wz": target[2]})
-        cfg = self.base.replace_dotted(over, f"robustness scenario {params}")
+        key = tuple(sorted(over.items()))
+        if key not in self._configs:  # few distinct configs: validate each once
+            cfg = self.base.replace_dotted(over, f"robustness scenario {params}")
+            self._configs[key] = (to_dict(cfg), config_hash(cfg), problem_key(cfg),
+                                  1e3 * cfg.controller.period)
+        data, chash, phash, period_ms = self._configs[key]
         self._index += 1
         return RunTask(
             index=self._index, sweep=self.sweep, axes=tuple(params), params=params,
-            repeat=repeat, seed=seed, config=to_dict(cfg), config_hash=config_hash(cfg),
-            base_hash=self.base_hash, problem_hash=problem_key(cfg),
-            period_ms=1e3 * cfg.controller.period, scenario=scenario,
+            repeat=repeat, seed=seed, config=data, config_hash=chash, base_hash=self.base_hash,
+            problem_hash=phash, period_ms=period_ms, scenario=scenario,
         )
 
     def level_tasks(self) -> list[RunTask]:
@@ -644,6 +649,7 @@ def run_suite(
     jobs: int = 1,
     ray_address: str | None = None,
     cache_dir: str | Path | None = None,
+    runs_dir: str | Path | None = None,
     keep_logs: bool = False,
     retry_errors: bool = False,
     progress: bool = True,
@@ -651,8 +657,9 @@ def run_suite(
 ) -> dict[str, int]:
     """Run (or resume) every run of the suite into ``out/results.csv``, in rounds (push
     bisections need the previous round's outcomes). walk_fn: ``(cfg, scenario) -> summary``
-    (default :func:`scenario_walk`; a module-level function for workers). Returns counts of
-    runs: total, skipped (already done), executed, errors, rounds."""
+    (default :func:`scenario_walk`; a module-level function for workers); runs_dir: the
+    sweep engine's host ledger (shared-machine marker). Returns counts of runs: total,
+    skipped (already done), executed, errors, rounds."""
     stream = stream if stream is not None else sys.stderr
     path = results_path(out)
     fn = walk_fn if walk_fn is not None else _default_walk_fn(keep_logs, Path(out))
@@ -679,8 +686,9 @@ def run_suite(
         report = run_tasks(
             pending, out, base=base, walk_fn=fn,
             prebuild=default_prebuild if walk_fn is None else None, jobs=jobs,
-            ray_address=ray_address, cache_dir=cache_dir, retry_errors=retry_errors,
-            progress=progress, stream=stream, bar_label=f"robustness r{rnd}",
+            ray_address=ray_address, cache_dir=cache_dir, runs_dir=runs_dir,
+            retry_errors=retry_errors, progress=progress, stream=stream,
+            bar_label=f"robustness r{rnd}",
         )
         counts["executed"] += report.executed
         counts["errors"] += report.errors
@@ -1303,6 +1311,9 @@ def cli_robustness(args: Any, stream: TextIO | None = None) -> int:
                   + f" seed {t.seed} {t.build_config().sim.duration:g} s", file=out_stream)
         return 0
     check_out_dir(out, "--out")
+    from cfmpc.robot import load_robot
+
+    load_robot(base.sim.robot)  # a missing or malformed robot: one line before any run
     if walk_fn is None:
         from cfmpc.sim.walk import load_controller_factory
 
