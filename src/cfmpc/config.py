@@ -838,6 +838,8 @@ def robot_overrides(robot: str) -> tuple[str, Mapping[str, object]]:
     :class:`~cfmpc.errors.RobotError`.
     """
     folder = resolve_robot_folder(robot)
+    if not folder.is_dir():
+        parse_description(folder)  # raises the RobotError "robot folder: not found"
     if not (folder / TOML_NAME).is_file():
         return "", _NO_OVERRIDES
     desc = parse_description(folder)
@@ -887,10 +889,11 @@ def load_config(
     cfg = from_mapping(Config, data, str(file))
     if robot_tuning:
         robot = _robot_name(cfg, overrides)
+        named_by = str(file) if robot == cfg.sim.robot else overrides_source or "overrides"
         try:
             where, tuned = robot_overrides(robot)
         except RobotError as exc:
-            raise ConfigError(f"sim.robot = {robot!r}: {exc}") from exc
+            raise ConfigError(f"{named_by}: sim.robot = {robot!r}: {exc}") from exc
         if tuned:
             cfg = replace_dotted(cfg, tuned, where)
     if overrides:
