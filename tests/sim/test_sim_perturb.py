@@ -234,3 +234,28 @@ def test_malformed_perturbations_name_the_key(data, needle):
     with pytest.raises(ConfigError) as info:
         perturbation_from_mapping(data)
     assert needle in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_non_finite_measurement_stops_the_run_naming_the_tick(robot, base_cfg, tmp_path):
+    class BrokenSensor(Plant):
+        """An estimator that outputs NaN for a joint from its fourth tick on."""
+
+        ticks = 0
+
+        def measure(self, qpos, qvel):
+            q, v = super().measure(qpos, qvel)
+            self.ticks += 1
+            if self.ticks > 3:
+                q = q.copy()
+                q[9] = np.nan
+            return q, v
+
+    rec = _Recorder(robot)
+    log = simulate(robot, rec, short(base_cfg, 1.0), out_dir=tmp_path,
+                   plant=BrokenSensor(robot, Perturbation(), 0.001))
+    assert log.outcome == "error" and log.n_ticks == 3 and len(rec.q) == 3
+    assert log.reason == ("measured state at tick 3 (t = 0.030 s): q[9] = nan is not finite; "
+                          "the controller was not called")
+    from cfmpc.sim import load_log
+
+    assert load_log(tmp_path).reason == log.reason

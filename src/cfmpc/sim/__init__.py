@@ -2,6 +2,8 @@
 
     from cfmpc.sim import simulate, StandController, load_log
     log = simulate(robot, StandController(robot), cfg, out_dir="out/stand")
+    plant = Plant(robot, Perturbation(payload_ratio=1.2, state_delay=0.01), cfg.sim.timestep)
+    log = simulate(robot, controller, cfg, plant=plant)   # perturbed in the simulator only
 
 :mod:`cfmpc.sim.types` (TickResult, ControllerLike, Push) imports numpy only.
 """
@@ -16,6 +18,7 @@ from cfmpc.sim.loop import (
     simulate,
     target_base_height,
 )
+from cfmpc.sim.perturb import NOMINAL_NOISE, Perturbation, Plant, SensorNoise, Terrain
 from cfmpc.sim.types import (
     ControllerLike,
     LiveCommand,
@@ -36,13 +39,17 @@ from cfmpc.sim.walk import (
 
 __all__ = [
     "FALL_BAND",
+    "NOMINAL_NOISE",
     "ControllerLike",
     "ControllerUnavailableError",
     "LiveCommand",
     "LiveInput",
     "LogError",
+    "Perturbation",
+    "Plant",
     "Push",
     "RunLog",
+    "SensorNoise",
     "SimError",
     "Simulation",
     "StandController",
@@ -50,6 +57,7 @@ __all__ = [
     "TickInfo",
     "TickObserver",
     "TickResult",
+    "Terrain",
     "WalkResult",
     "ZeroTorqueController",
     "foot_contact_forces",
