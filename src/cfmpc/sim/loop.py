@@ -182,7 +182,7 @@ def implausible_state(
     for name, arr in (("q", q), ("v", v)):
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
-            return f"{name}[{bad[0]}] = {arr[bad[0]]!r} is not finite"
+            return f"{name}[{bad[0]}] = {float(arr[bad[0]])!r} is not finite"
     norm = float(np.linalg.norm(q[3:7]))
     if abs(norm - 1.0) > 1e-3:
         return f"base quaternion q[3:7] has norm {norm:.6g}, not 1"
