@@ -249,7 +249,7 @@ def _full_suite() -> Suite:
         LevelSet("step", "contact", "step_cm", "cm",
                  (-3.0, -2.0, -1.0, 1.0, 2.0, 3.0), 0.0, seeds=2,
                  description="the ground from x = 0.3 m on is this much higher (lower)"),
-        LevelSet("soft_floor", "contact", "floor_timeconst", "s (solref)",
+        LevelSet("soft_floor", "contact", "floor_timeconst", "s",
                  (0.04, 0.08, 0.15), 0.02, seeds=2,
                  description="ground solref time constant (MuJoCo default 0.02 s)"),
     )
@@ -873,8 +873,7 @@ def _command_report(suite: Suite, rows: Sequence[Mapping[str, Any]]) -> dict[str
                           "done": False})
             continue
         extra = r.get("extra") or {}
-        segs = extra.get("tracking") or []
-        segs = [s for s in segs if s["t_start"] >= _STEP_AT - 1e-9]
+        segs = extra.get("tracking") or []  # segments of >= 3 gait cycles (not the start)
         table.append({
             "name": c.name, "kind": c.kind, "duration_s": c.duration, "done": True,
             "status": r.get("status"), "success": _success(r),
@@ -929,6 +928,7 @@ def build_report(
         "error_examples": sorted({str(r.get("error")) for r in errors})[:5],
         "hosts": hosts,
         "run_wall_s": sum(float(r.get("wall_s") or 0.0) for r in mine),
+        "span_s": _span(mine),
         "wall_s": wall_s,
         "noise_levels": to_dict(NOMINAL_NOISE),
         "noise_sources": dict(NOISE_SOURCES),
@@ -936,6 +936,21 @@ def build_report(
     }
     report["goals"] = _goals(report)
     return json_safe(report)
+
+
+def _span(rows: Sequence[Mapping[str, Any]]) -> float | None:
+    """Wall time (s) from the first run's start to the last run's end (over every call)."""
+    from datetime import datetime
+
+    ends, starts = [], []
+    for r in rows:
+        try:
+            end = datetime.fromisoformat(str(r["finished_at"])).timestamp()
+        except (KeyError, ValueError):
+            continue
+        ends.append(end)
+        starts.append(end - float(r.get("wall_s") or 0.0))
+    return max(ends) - min(starts) if ends else None
 
 
 def _goals(report: Mapping[str, Any]) -> list[dict[str, Any]]:
@@ -995,15 +1010,18 @@ def _fmt(x: Any, spec: str) -> str:
 
 def _limit_text(s: Mapping[str, Any]) -> str:
     parts = []
-    if s["has_above"]:
-        ff = s["first_fail_above"]
-        parts.append(f"up to {_fmt(s['limit_above'], 'g')}" + (
-            f" (fails at {ff:g})" if ff is not None else " (all tested levels)"))
-    if s["has_below"]:
-        ff = s["first_fail_below"]
-        parts.append(f"down to {_fmt(s['limit_below'], 'g')}" + (
-            f" (fails at {ff:g})" if ff is not None else " (all tested levels)"))
-    return f"{', '.join(parts)} {s['unit']}"
+    for side, word in (("above", "up to"), ("below", "down to")):
+        if not s[f"has_{side}"]:
+            continue
+        lim, ff = s[f"limit_{side}"], s[f"first_fail_{side}"]
+        if lim is None and ff is not None:
+            parts.append(f"fails at the mildest level {ff:g}")
+        elif lim is None:
+            parts.append(f"{word} n/a (not run)")
+        else:
+            parts.append(f"{word} {lim:g}" + (f" (fails at {ff:g})" if ff is not None
+                                              else " (all tested levels)"))
+    return f"{', '.join(parts)} ({s['unit']})"
 
 
 def _success_text(e: Mapping[str, Any]) -> str:
@@ -1018,12 +1036,13 @@ def render_markdown(report: Mapping[str, Any]) -> str:
     if report.get("command"):
         lines += [f"Command: `{report['command']}`", ""]
     cfg = report["config"]
-    wall = report.get("wall_s")
+    wall = report.get("span_s") or report.get("wall_s")
     realtime = "on" if cfg["controller.realtime"] else "off (simulation paused while solving)"
     lines += [
         f"{report['description']}. {report['runs']} runs ({report['errors']} crashed), "
         f"{report['run_wall_s'] / 60.0:.1f} min of run time"
-        + (f", {wall / 60.0:.1f} min wall" if wall else "") + f"; created {report['created']}.",
+        + (f", {wall / 60.0:.1f} min from the first run's start to the last run's end"
+           if wall else "") + f"; created {report['created']}.",
         "",
         f"Controller: the unchanged nominal model, {cfg['controller.rate_hz']:g} Hz, "
         f"realtime {realtime}, fallback "
@@ -1082,7 +1101,8 @@ def render_markdown(report: Mapping[str, Any]) -> str:
                       + " (rad, rad/s, rad, rad/s, m/s). Sources: "
                       + "; ".join(f"{k}: {v}" for k, v in report["noise_sources"].items()), ""]
         lines += ["| set | level | success | fall / stop times (s) | vel. RMSE (m/s) | "
-                  "height RMSE (m) | limit |", "| --- | --- | --- | --- | --- | --- | --- |"]
+                  "height RMSE (m) | max sole sink (mm) | limit |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]
         for s in fam[family]["sets"]:
             limit = _limit_text(s)
             goal = s["goal"]
@@ -1092,11 +1112,13 @@ def render_markdown(report: Mapping[str, Any]) -> str:
                 limit += f"; goal {goal[0]:g}..{goal[1]:g}: {met}"
             for i, e in enumerate(s["levels"]):
                 falls = ", ".join(f"{t:.2f}" for t in e["fall_times_s"] if t is not None)
+                pen = e["max_penetration_m"]
+                sink = None if pen is None else 1e3 * pen
                 lines.append(
                     f"| {s['name'] if i == 0 else ''} | {e['level']:g} {s['unit']} | "
                     f"{_success_text(e)} | {falls or '-'} | "
                     f"{_fmt(e['velocity_rmse_mps'], '.3f')} | {_fmt(e['height_rmse_m'], '.4f')}"
-                    f" | {limit if i == 0 else ''} |")
+                    f" | {_fmt(sink, '.1f')} | {limit if i == 0 else ''} |")
         lines.append("")
         for s in fam[family]["sets"]:
             reasons = sorted({r for e in s["levels"] for r in e["reasons"]})
@@ -1111,8 +1133,8 @@ def render_markdown(report: Mapping[str, Any]) -> str:
                   "error: mean of the simulated base motion (heading-frame vx, vy; world yaw "
                   "rate wz) over the second half of each constant-command segment, whole "
                   "gait cycles, minus the command; tolerance max(10 %, 0.02 m/s / 0.03 rad/s)."
-                  " Settle: from the command change until the one-cycle mean stays within the "
-                  "tolerance. `*` = outside the tolerance.", "",
+                  " Settle: from the command change (a ramp's end) until the one-cycle mean "
+                  "stays within the tolerance; n/a: never. `*` = outside the tolerance.", "",
                   "| command | result | segment | vx err (m/s) | vy err (m/s) | wz err (rad/s) "
                   "| settle vx / vy / wz (s) |", "| --- | --- | --- | --- | --- | --- | --- |"]
         for e in c["table"]:
@@ -1334,6 +1356,13 @@ def cli_robustness(args: Any, stream: TextIO | None = None) -> int:
     except SweepInterrupted:
         raise
     wall = time.perf_counter() - t0
+    if counts["executed"] == 0:  # a rebuild: keep the command that ran the suite
+        try:
+            previous = load_report(out)
+        except RobustnessError:
+            previous = {}
+        if previous.get("suite") == suite.name and previous.get("command"):
+            command = f"{previous['command']} (report rebuilt by: {command})"
     report = build_report(suite, base, _rows(path), command=command, wall_s=wall)
     files = write_report(report, out)
     print(f"  {counts['total']} runs: {counts['skipped']} already done, {counts['executed']} run "

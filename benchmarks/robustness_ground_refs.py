@@ -1,0 +1,76 @@
+"""Walking onto a slope or a step with ground-relative references (a script, not a test).
+
+An experiment for the controller's owner, not a change to it: in this process only,
+``cfmpc.controller.references`` is monkeypatched so that (mode "clip") the support height and
+tilt read from a standing foot are no longer clipped to [-1 cm, 0] / required to be within
+0.5 mm of z = 0, and (mode "relative") in addition the base-height, touchdown-height and
+future-contact-height references are offset by the height of the highest standing sole
+instead of z = 0. Prints the outcome per terrain and mode ("as_is": unpatched).
+
+    .venv/bin/python benchmarks/robustness_ground_refs.py as_is clip relative
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+
+import numpy as np
+import pinocchio as pin
+
+import cfmpc.controller.references as refs
+from cfmpc.config import load_config
+from cfmpc.experiments.robustness import scenario_walk
+
+TERRAINS = ({"step": 0.01}, {"step": 0.02}, {"step": -0.02}, {"slope": 0.0436},
+            {"slope": -0.0436})
+
+
+def _relative_tick(orig):
+    def tick(self, t, q0, v0, jc):
+        model, data = self.robot.pin_model, self._pin_data
+        pin.forwardKinematics(model, data, q0)
+        z = np.array([pin.updateFramePlacement(model, data, f).translation[2]
+                      for f in self._sole_ids])
+        standing = self.sampler.schedule.contact(t)
+        g = float(np.max(z[standing])) if standing.any() else 0.0
+        sample = self.sampler.sample
+        self.sampler.sample = lambda t0: dataclasses.replace(
+            sample(t0), base_height=sample(t0).base_height + g)
+        try:
+            tk = orig(self, t, q0, v0, jc)
+        finally:
+            self.sampler.sample = sample
+        c = tk.contact
+        n1 = c.shape[0]
+        first_swing = np.where((~c).any(axis=0), np.argmax(~c, axis=0), n1)
+        held = c[0] & (np.arange(n1)[:, None] < first_swing)
+        tk.foot_height_ref = tk.foot_height_ref + np.where(held, 0.0, g)
+        tk.held_vals = tk.held_vals.copy()
+        tk.held_vals[:, :, 0] += np.where(held, 0.0, g)
+        return tk
+
+    return tick
+
+
+def main(modes: list[str]) -> None:
+    """Run every terrain in every mode (each mode in a fresh patch state)."""
+    original = refs.References.tick
+    consts = (refs._GROUND_HEIGHT, refs._TOUCH_HEIGHT)
+    cfg = load_config(None, {"sim.duration": 6.0, "controller.realtime": False})
+    for mode in modes:
+        refs.References.tick = original
+        refs._GROUND_HEIGHT, refs._TOUCH_HEIGHT = consts
+        if mode in ("clip", "relative"):
+            refs._GROUND_HEIGHT = refs._TOUCH_HEIGHT = 0.10
+        if mode == "relative":
+            refs.References.tick = _relative_tick(original)
+        for terrain in TERRAINS:
+            s = scenario_walk(cfg, {"perturbation": {"terrain": terrain}})
+            stop = s["extra"]["stop_time_s"]
+            print(f"{mode}: {terrain}: {s['outcome']}"
+                  + (f" at {stop:.2f} s" if stop is not None else ""), flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:] or ["as_is", "clip", "relative"])
