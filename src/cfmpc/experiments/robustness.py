@@ -968,7 +968,9 @@ def _goals(report: Mapping[str, Any]) -> list[dict[str, Any]]:
         out.append({"goal": f"pushes of {p['goal_Ns']:g} N s recovered in every direction and "
                     "phase", "met": p["goal_met"],
                     "measured": f"smallest limit {_fmt(p['min_limit_Ns'], 'g')} N s over "
-                    f"{len(p['table'])} direction/phase pairs"})
+                    f"{len(p['table'])} direction/phase pairs ("
+                    f"{sum(1 for e in p['table'] if e['limit_Ns'] < (p['goal_Ns'] or 0))} below "
+                    f"{_fmt(p['goal_Ns'], 'g')} N s; 0 = the first impulse tried already fell)"})
     if "commands" in fam:
         c = fam["commands"]
         bad = [f"{e['name']} ({_components_off(e)})" for e in c["table"]
@@ -1080,6 +1082,8 @@ def render_markdown(report: Mapping[str, Any]) -> str:
                     cells.append("not run")
                     continue
                 text = (">= " if e["capped"] else "") + f"{e['limit_Ns']:g}"
+                if e["limit_Ns"] == 0.0 and e["first_fail_Ns"] is not None:
+                    text = "0"  # not even the smallest impulse tried was recovered
                 if e["first_fail_Ns"] is not None:
                     fa = e["fall_after_push_s"]
                     text += f" ({e['first_fail_Ns']:g}" + (
@@ -1362,7 +1366,8 @@ def cli_robustness(args: Any, stream: TextIO | None = None) -> int:
         except RobustnessError:
             previous = {}
         if previous.get("suite") == suite.name and previous.get("command"):
-            command = f"{previous['command']} (report rebuilt by: {command})"
+            first = str(previous["command"]).split(" (report rebuilt by: ")[0]
+            command = f"{first} (report rebuilt by: {command})"
     report = build_report(suite, base, _rows(path), command=command, wall_s=wall)
     files = write_report(report, out)
     print(f"  {counts['total']} runs: {counts['skipped']} already done, {counts['executed']} run "
