@@ -205,6 +205,33 @@ def test_suite_runs_in_rounds_resumes_and_reports(base, tmp_path):
     assert R.load_report(tmp_path)["families"]["pushes"]["table"] == pushes["table"]
 
 
+def test_a_changed_scenario_definition_is_a_new_run_and_the_old_rows_drop_out(
+    base, tmp_path, monkeypatch
+):
+    suite = R.select(_tiny_suite(), sets=["friction", "payload", "push"])
+    ledger = tmp_path / "ledger"
+    first = R.run_suite(suite, base, tmp_path, walk_fn=fake_scenario_walk, progress=False,
+                        runs_dir=ledger)
+    original = R._perturbation_of
+
+    def heavier(key, level, seed):  # friction runs now also carry joint damping
+        p = original(key, level, seed)
+        if key == "friction":
+            p["joint_damping"] = 0.1
+        return p
+
+    monkeypatch.setattr(R, "_perturbation_of", heavier)
+    again = R.run_suite(suite, base, tmp_path, walk_fn=fake_scenario_walk, progress=False,
+                        runs_dir=ledger)
+    assert again["executed"] == 8  # 4 friction levels x 2 seeds; payload and pushes kept
+    rows = read_rows(tmp_path / "results.csv")
+    assert len(rows) == first["executed"] + 8
+    report = R.build_report(suite, base, rows)
+    fr = report["families"]["contact"]["sets"][0]
+    assert [e["runs"] for e in fr["levels"]] == [2, 2, 2, 2]  # the stale rows are not counted
+    assert report["runs"] == first["executed"]
+
+
 def test_crashed_runs_are_rows_and_the_report_still_comes(base, tmp_path, capsys):
     from robust_fakes import crashing_scenario_walk
 

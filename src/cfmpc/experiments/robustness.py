@@ -78,6 +78,8 @@ __all__ = [
     "Suite",
     "RobustnessError",
     "CommandProfile",
+    "TERRAIN_START",
+    "TERRAIN_START_STEP",
     "select",
     "push_start",
     "bisect_next",
@@ -245,10 +247,12 @@ def _full_suite() -> Suite:
                  "cone assumes constraints.mu = 0.7)"),
         LevelSet("slope", "contact", "slope_deg", "deg",
                  (-5.0, -2.5, -1.0, 1.0, 2.5, 5.0), 0.0, seeds=2,
-                 description="ground rising along +x from x = 0.3 m (negative: downhill)"),
+                 description="ground rising along +x (negative: downhill) from x = 0.30 m "
+                 "(seed 0) or 0.36 m (seed 1)"),
         LevelSet("step", "contact", "step_cm", "cm",
                  (-3.0, -2.0, -1.0, 1.0, 2.0, 3.0), 0.0, seeds=2,
-                 description="the ground from x = 0.3 m on is this much higher (lower)"),
+                 description="the ground is this much higher (lower) from x = 0.30 m (seed 0) "
+                 "or 0.36 m (seed 1): the edge meets the footfalls at two places"),
         LevelSet("soft_floor", "contact", "floor_timeconst", "s",
                  (0.04, 0.08, 0.15), 0.02, seeds=2,
                  description="ground solref time constant (MuJoCo default 0.02 s)"),
@@ -333,20 +337,28 @@ def select(
 # --------------------------------------------------------------------------------------------
 
 
+#: Terrain: the slope or step starts at x = TERRAIN_START + TERRAIN_START_STEP * seed (m), so
+#: the seeds put the edge at different places under the footfalls.
+TERRAIN_START = 0.30
+TERRAIN_START_STEP = 0.06
+
+
 def _perturbation_of(key: str, level: float, seed: int) -> dict[str, Any]:
-    """The Perturbation mapping of a level set's ``key`` at ``level`` (units of the set)."""
+    """The full Perturbation mapping (every field explicit, so a changed default is a changed
+    scenario) of a level set's ``key`` at ``level`` (units of the set) for ``seed``."""
     p: dict[str, Any] = {"seed": seed}
+    start = _round(TERRAIN_START + TERRAIN_START_STEP * seed)
     if key == "noise_scale":
         p["noise"] = to_dict(NOMINAL_NOISE.scaled(level))
     elif key == "slope_deg":
-        p["terrain"] = {"slope": math.radians(level)}
+        p["terrain"] = {"slope": math.radians(level), "start_x": start}
     elif key == "step_cm":
-        p["terrain"] = {"step": level / 100.0}
+        p["terrain"] = {"step": level / 100.0, "start_x": start}
     elif key in ("state_delay", "torque_delay"):
         p[key] = level / 1000.0  # ms -> s
     else:
         p[key] = level
-    return p
+    return perturbation_from_mapping(p, f"level set key {key}").to_dict()
 
 
 def push_start(cfg: Config, phase: str, after: float = PUSH_AFTER) -> float:
@@ -423,6 +435,9 @@ class _Builder:
     def task(self, params: dict[str, Any], scenario: dict[str, Any], *, seed: int,
              repeat: int, duration: float, perturbed_init: bool,
              target: tuple[float, float, float] | None = None) -> RunTask:
+        # the scenario's own hash joins the results key: a changed definition is a new run
+        text = json.dumps(json_safe(scenario), sort_keys=True, separators=(",", ":"))
+        params = {**params, "def": _hash_text(text)[:8]}
         over: dict[str, Any] = {"sim.duration": _round(duration), "sim.seed": seed}
         if perturbed_init:
             if self.base.sim.init_q_std == 0.0:
@@ -623,7 +638,18 @@ def plan_round(suite: Suite, base: Config, rows: Sequence[Mapping[str, Any]]) ->
     tasks = b.level_tasks() + b.command_tasks()
     ps = suite.pushes
     if ps is not None:
-        mine = [r for r in latest_rows(rows) if r.get("base_hash") == b.base_hash]
+        mine = []
+        for r in latest_rows(rows):
+            p = r.get("params") or {}
+            if r.get("base_hash") != b.base_hash or p.get("family") != "pushes":
+                continue
+            try:
+                same = b.push_task(float(p["direction_deg"]), str(p["phase"]),
+                                   float(p["impulse_Ns"])).key == row_key(r)
+            except (KeyError, TypeError, ValueError, RobustnessError):
+                same = False
+            if same:  # a row of the current push definition
+                mine.append(r)
         hist = _push_histories(mine)
         for direction in ps.directions:
             for phase in ps.phases:
@@ -897,7 +923,8 @@ def build_report(
 ) -> dict[str, Any]:
     """The report of a suite from its results rows (JSON-ready): per family the tables of
     success rates and limits, and the issue's goals with their measured figures."""
-    mine = [r for r in latest_rows(rows) if r.get("base_hash") == config_hash(base)]
+    keys = {t.key for t in plan_round(suite, base, rows)}  # the suite as defined now
+    mine = [r for r in latest_rows(rows) if row_key(r) in keys]
     families: dict[str, Any] = {}
     if suite.pushes is not None:
         families["pushes"] = _push_report(suite.pushes, mine)
