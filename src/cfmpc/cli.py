@@ -12,7 +12,7 @@ import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from cfmpc.errors import CfmpcError
+from cfmpc.errors import CfmpcError, one_line
 
 __all__ = [
     "main",
@@ -646,7 +646,7 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
 
 
 def _one_line_error(prog: str, exc: object) -> int:
-    print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+    print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
     return 2
 
 

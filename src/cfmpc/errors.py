@@ -1,6 +1,6 @@
 """The one exception hierarchy of cfmpc: every error names the file, field or item at fault."""
 
-__all__ = ["CfmpcError", "ConfigError", "RobotError", "ProblemError", "SolverError"]
+__all__ = ["CfmpcError", "ConfigError", "RobotError", "ProblemError", "SolverError", "one_line"]
 
 
 class CfmpcError(Exception):
@@ -21,3 +21,13 @@ class ProblemError(CfmpcError):
 
 class SolverError(CfmpcError):
     """The compiled solver was given bad input or could not be built or loaded."""
+
+
+def one_line(text: object, limit: int | None = None, sep: str = " ") -> str:
+    """``str(text)`` on one line for an error message: its non-empty lines stripped, whitespace
+    runs collapsed, joined by ``sep``; cut to ``limit`` characters (ending in "...")."""
+    lines = [" ".join(line.split()) for line in str(text).splitlines()]
+    out = sep.join(line for line in lines if line)
+    if limit is not None and len(out) > limit:
+        out = out[: max(limit - 3, 0)] + "..."
+    return out

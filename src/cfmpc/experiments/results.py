@@ -66,7 +66,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from cfmpc.errors import CfmpcError
+from cfmpc.errors import CfmpcError, one_line
 
 __all__ = [
     "RESULT_COLUMNS",
@@ -207,7 +207,7 @@ def summary_columns(summary: Mapping[str, Any]) -> dict[str, Any]:
     return {
         "fell": None if fell is None else bool(fell),
         "fall_time_s": _number(summary.get("fall_time_s")),
-        "fall_reason": None if reason is None else _one_line(str(reason)),
+        "fall_reason": None if reason is None else one_line(str(reason), 500),
         "duration_s": _number(summary.get("duration_s")),
         "distance_m": _number(summary.get("distance_m")),
         "mean_speed_mps": _number(summary.get("mean_speed_mps")),
@@ -225,11 +225,6 @@ def summary_columns(summary: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
-def _one_line(text: str, limit: int = 500) -> str:
-    text = " ".join(text.split())
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
 def _format(value: Any) -> str:
     if value is None:
         return ""
@@ -239,7 +234,7 @@ def _format(value: Any) -> str:
         return repr(value) if math.isfinite(value) else ""
     if isinstance(value, Mapping):
         return canonical_params(value)
-    return _one_line(str(value), 2000)
+    return one_line(str(value), 2000)
 
 
 def _parse(column: str, text: str) -> Any:

@@ -88,7 +88,7 @@ from typing import Any, Literal, TextIO
 
 from cfmpc.config import Config, config_hash, from_mapping, load_config, parse_overrides, to_dict
 from cfmpc.config import to_toml as _to_toml
-from cfmpc.errors import CfmpcError, ConfigError
+from cfmpc.errors import CfmpcError, ConfigError, one_line
 from cfmpc.experiments.results import (
     REALTIME_STATISTIC,
     ResultsWriter,
@@ -812,7 +812,7 @@ def _left_out_row(spec: SweepSpec, base_hash: str, point: LeftOut) -> dict[str, 
         "config_hash": base_hash,
         "base_hash": base_hash,
         "status": "invalid",
-        "error": _one_line(f"left out: {point.reason}"),
+        "error": one_line(f"left out: {point.reason}", 500),
         "host": socket.gethostname(),
         "finished_at": datetime.now(UTC).isoformat(timespec="seconds"),
     }
@@ -973,13 +973,8 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _one_line(text: str, limit: int = 500) -> str:
-    text = " ".join(text.split())
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
 def _error_text(exc: BaseException) -> str:
-    text = _one_line(str(exc))
+    text = one_line(str(exc), 500)
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
@@ -1018,7 +1013,7 @@ def _make_row(
     outcome = summary.get("outcome")
     if outcome in ("error", "failed"):  # the walk stopped on its own: controller gave up / raised
         row["status"] = str(outcome)
-        row["error"] = _one_line(str(summary.get("reason") or outcome))
+        row["error"] = one_line(str(summary.get("reason") or outcome), 500)
     else:
         row["status"] = "fell" if row.get("fell") else "ok"
     solve = row.get(f"solve_ms_{REALTIME_STATISTIC}")

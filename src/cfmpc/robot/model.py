@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from cfmpc.errors import one_line
 from cfmpc.lie import quat_matrix
 from cfmpc.robot import dynamics as _dyn
 from cfmpc.robot.conventions import mj_to_pin_q
@@ -145,15 +146,11 @@ class Robot:
 # MJCF checks and model building
 
 
-def _one_line(exc: BaseException) -> str:
-    return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
-
-
 def _check_xml(xml: Path) -> None:
     try:
         root = ET.parse(xml).getroot()
     except ET.ParseError as exc:
-        raise robot_error(xml, "syntax", _one_line(exc)) from None
+        raise robot_error(xml, "syntax", one_line(exc, sep="; ")) from None
     if root.tag != "mujoco":
         raise robot_error(xml, f"<{root.tag}>", "root element must be <mujoco>")
     for el in root.iter():
@@ -179,7 +176,7 @@ def _mj_spec(xml: Path) -> mujoco.MjSpec:
     try:
         spec = mujoco.MjSpec.from_file(str(xml))
     except Exception as exc:  # mujoco raises ValueError with its own message
-        raise robot_error(xml, "MuJoCo", _one_line(exc)) from None
+        raise robot_error(xml, "MuJoCo", one_line(exc, sep="; ")) from None
     floor = spec.worldbody.add_geom()
     floor.name = FLOOR_NAME
     floor.type = mujoco.mjtGeom.mjGEOM_PLANE
@@ -403,7 +400,7 @@ def _pin_model(desc: RobotDescription) -> pin.Model:
     try:
         model = pin.buildModelFromMJCF(str(desc.xml_path))
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own message
-        raise robot_error(desc.xml_path, "Pinocchio", _one_line(exc)) from None
+        raise robot_error(desc.xml_path, "Pinocchio", one_line(exc, sep="; ")) from None
     if isinstance(model, tuple):  # defensive: some versions return (model, constraints)
         model = model[0]
     return model
@@ -435,7 +432,7 @@ def load_robot(name_or_path: str | Path) -> Robot:
     try:
         m = spec.compile()
     except Exception as exc:
-        raise robot_error(xml, "MuJoCo", _one_line(exc)) from None
+        raise robot_error(xml, "MuJoCo", one_line(exc, sep="; ")) from None
     ids = _check_mj(desc, m)
 
     model = _pin_model(desc)

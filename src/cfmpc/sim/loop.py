@@ -67,6 +67,7 @@ from numpy.typing import NDArray
 
 import cfmpc
 from cfmpc.config import Config, config_hash, to_dict
+from cfmpc.errors import one_line
 from cfmpc.robot import Robot, mj_to_pin_q, mj_to_pin_v
 from cfmpc.sim.log import CHUNK_TICKS, LogRecorder, RunLog, save_log, start_log
 from cfmpc.sim.perturb import Plant
@@ -254,8 +255,8 @@ class _Stop(Exception):
         self.detail = detail
 
 
-def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split())
+def _error_line(exc: BaseException) -> str:
+    text = one_line(exc)
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
@@ -386,7 +387,7 @@ class Simulation:
                     set_command(*vel)
                 except Exception as exc:
                     raise _Stop(
-                        "error", f"controller.set_command raised {_one_line(exc)}"
+                        "error", f"controller.set_command raised {_error_line(exc)}"
                     ) from exc
                 command = (vel[0], vel[1], vel[2])
                 self.live_events.append({"t": t, "kind": "velocity", "value": list(vel)})
@@ -548,7 +549,7 @@ class Simulation:
                 reset_wall = time.perf_counter() - w0
             except Exception as exc:
                 raise _Stop(
-                    "error", f"controller.reset raised {_one_line(exc)}", traceback.format_exc()
+                    "error", f"controller.reset raised {_error_line(exc)}", traceback.format_exc()
                 ) from exc
             while True:
                 self._check_state(d)
@@ -568,7 +569,7 @@ class Simulation:
                     except Exception as exc:
                         raise _Stop(
                             "error",
-                            f"live input {type(self.live).__name__} raised {_one_line(exc)}",
+                            f"live input {type(self.live).__name__} raised {_error_line(exc)}",
                             traceback.format_exc(),
                         ) from exc
                     command, was_reset = self._apply_live(d, live_cmd, t, command)
@@ -584,7 +585,7 @@ class Simulation:
                         except Exception as exc:
                             raise _Stop(
                                 "error",
-                                f"controller.reset raised {_one_line(exc)}",
+                                f"controller.reset raised {_error_line(exc)}",
                                 traceback.format_exc(),
                             ) from exc
                 qpos, qvel = d.qpos.copy(), d.qvel.copy()
@@ -609,7 +610,7 @@ class Simulation:
                 except Exception as exc:
                     raise _Stop(
                         "error",
-                        f"controller.step raised {_one_line(exc)} at t = {t:.3f} s",
+                        f"controller.step raised {_error_line(exc)} at t = {t:.3f} s",
                         traceback.format_exc(),
                     ) from exc
                 step_s = float(self.clock() - c0)
@@ -668,7 +669,7 @@ class Simulation:
                         except Exception as exc:
                             raise _Stop(
                                 "error",
-                                f"observer {type(ob).__name__} raised {_one_line(exc)}",
+                                f"observer {type(ob).__name__} raised {_error_line(exc)}",
                                 traceback.format_exc(),
                             ) from exc
                 for cb in self.callbacks:
@@ -677,7 +678,7 @@ class Simulation:
                     except Exception as exc:
                         raise _Stop(
                             "error",
-                            f"callback {type(cb).__name__} raised {_one_line(exc)}",
+                            f"callback {type(cb).__name__} raised {_error_line(exc)}",
                             traceback.format_exc(),
                         ) from exc
         except _Stop as stop:
@@ -686,7 +687,7 @@ class Simulation:
             outcome, reason = "interrupted", f"KeyboardInterrupt at t = {self.step * dt:.3f} s"
             raise
         except BaseException as exc:
-            outcome, reason = "error", f"internal error: {_one_line(exc)}"
+            outcome, reason = "error", f"internal error: {_error_line(exc)}"
             detail = traceback.format_exc()
             raise
         finally:

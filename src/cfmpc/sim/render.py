@@ -63,7 +63,7 @@ class RenderError(CfmpcError):
     """Offscreen rendering is unavailable or was asked for something it cannot do."""
 
 
-def _one_line(text: str) -> str:
+def _last_line(text: str) -> str:
     lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
     return lines[-1] if lines else "failed"
 
@@ -81,7 +81,7 @@ def probe_backend(name: str, timeout: float = 60.0) -> str | None:
         )
     except (OSError, subprocess.TimeoutExpired) as exc:
         return f"{type(exc).__name__}: {exc}"
-    return None if proc.returncode == 0 else _one_line(proc.stderr)
+    return None if proc.returncode == 0 else _last_line(proc.stderr)
 
 
 def gl_backend(probe: Callable[[str], str | None] = probe_backend) -> str:
@@ -125,7 +125,7 @@ def _gl_context(backend: str, width: int, height: int) -> Any:
     except Exception as exc:
         raise RenderError(
             f"MUJOCO_GL={backend}: cannot open an OpenGL context: {type(exc).__name__}: "
-            f"{_one_line(str(exc))} ({_PACKAGES})"
+            f"{_last_line(str(exc))} ({_PACKAGES})"
         ) from None
     return ctx
 
