@@ -727,32 +727,10 @@ def simulate(
     cfg: Config,
     *,
     out_dir: str | Path | None = None,
-    pushes: Sequence[Push] = (),
-    callbacks: Sequence[TickCallback] = (),
-    observers: Sequence[TickObserver] = (),
-    live: LiveInput | None = None,
-    clock: Callable[[], float] = time.perf_counter,
-    initial_tau: NDArray[np.float64] | None = None,
-    fall_band: float = FALL_BAND,
-    meta: dict[str, Any] | None = None,
     command_line: Sequence[str] | None = None,
-    plant: Plant | None = None,
-    chunk_ticks: int = CHUNK_TICKS,
+    **options: Any,
 ) -> RunLog:
-    """Run one closed-loop simulation (see :class:`Simulation`); saves to ``out_dir`` if given."""
-    sim = Simulation(
-        robot,
-        controller,
-        cfg,
-        pushes=pushes,
-        callbacks=callbacks,
-        observers=observers,
-        live=live,
-        clock=clock,
-        initial_tau=initial_tau,
-        fall_band=fall_band,
-        meta=meta,
-        plant=plant,
-        chunk_ticks=chunk_ticks,
-    )
-    return sim.run(out_dir, command_line)
+    """Run one closed-loop simulation, ``Simulation(robot, controller, cfg, **options)`` (its
+    keyword arguments: pushes, callbacks, observers, live, plant, ...); saves to ``out_dir``
+    if given."""
+    return Simulation(robot, controller, cfg, **options).run(out_dir, command_line)

@@ -20,7 +20,7 @@ from cfmpc.config import Config
 from cfmpc.robot import Robot, load_robot
 from cfmpc.sim.log import LOG_FILE, META_FILE, RunLog, json_safe
 from cfmpc.sim.loop import simulate
-from cfmpc.sim.types import ControllerLike, LiveInput, Push, TickCallback, TickObserver
+from cfmpc.sim.types import ControllerLike
 
 __all__ = [
     "ControllerFactory",
@@ -66,19 +66,17 @@ def run_walk(
     out_dir: str | Path | None = None,
     controller_factory: ControllerFactory | None = None,
     robot: Robot | None = None,
-    pushes: Sequence[Push] = (),
-    callbacks: Sequence[TickCallback] = (),
-    observers: Sequence[TickObserver] = (),
-    live: LiveInput | None = None,
     json_path: str | Path | None = None,
     plots: bool = True,
     command_line: Sequence[str] | None = None,
+    **sim_options: Any,
 ) -> WalkResult:
     """Simulate ``cfg`` and write the log, ``summary.json`` (also to ``json_path``) and plots.
 
     robot: default ``load_robot(cfg.sim.robot)``; controller_factory: default
-    :func:`load_controller_factory`; callbacks, observers, live: as in
-    :class:`~cfmpc.sim.loop.Simulation`. The log is saved even if the run stops on an error.
+    :func:`load_controller_factory`; sim_options (pushes, callbacks, observers, live, plant,
+    ...): the keyword arguments of :class:`~cfmpc.sim.loop.Simulation`. The log is saved
+    even if the run stops on an error.
     """
     from cfmpc.sim.metrics import summarize
 
@@ -91,11 +89,8 @@ def run_walk(
         controller,
         cfg,
         out_dir=out,
-        pushes=pushes,
-        callbacks=callbacks,
-        observers=observers,
-        live=live,
         command_line=command_line,
+        **sim_options,
     )
     summary = summarize(log, cfg)
     text = json.dumps(json_safe(summary), indent=2, allow_nan=False) + "\n"
