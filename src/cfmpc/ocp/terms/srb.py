@@ -11,7 +11,15 @@ import casadi as ca
 import numpy as np
 
 from cfmpc.ocp.terms.base import Build, ConstraintSpec, CostSpec, WeightSpec
-from cfmpc.ocp.terms.wb import SIDES, _slack, base_pose_spec, base_vel_spec, cone_spec, fz_spec
+from cfmpc.ocp.terms.wb import (
+    SIDES,
+    _slack,
+    base_pose_spec,
+    base_vel_spec,
+    cone_spec,
+    fz_spec,
+    wrench_spec,
+)
 
 __all__ = ["SRB_COSTS", "SRB_CONSTRAINTS", "foot_world_height"]
 
@@ -49,13 +57,7 @@ SRB_COSTS: tuple[CostSpec, ...] = (
         lambda b: ca.vertcat(b.model.U["pd_left"], b.model.U["pd_right"]), inputs=True,
         per_foot=True,
     ),
-    CostSpec(
-        "wrench",
-        (WeightSpec("wrench", (1e-8,), (1, 6), "W_usrb contact wrench regularization, 1 or 6 "
-                    "entries (1/N^2, 1/(N m)^2)"),),
-        lambda b: ca.vertcat(b.model.U["w_left"], b.model.U["w_right"]), inputs=True,
-        per_foot=True,
-    ),
+    wrench_spec("W_usrb"),
 )
 
 

@@ -13,7 +13,7 @@ import numpy as np
 from cfmpc.ocp.terms.base import JOINTS, Build, ConstraintSpec, CostSpec, WeightSpec
 
 __all__ = ["WB_COSTS", "WB_CONSTRAINTS", "SIDES", "base_pose_residual", "base_pose_spec",
-           "base_vel_spec"]
+           "base_vel_spec", "wrench_spec"]
 
 SIDES = ("left", "right")
 _INF = np.inf
@@ -66,6 +66,18 @@ def base_vel_spec(symbol: str) -> CostSpec:
                     "(s^2/m^2, s^2/rad^2)"),),
         lambda b: b.model.X["v_base"],
         reference=lambda t, r: t.vel_ref[r],
+    )
+
+
+def wrench_spec(symbol: str) -> CostSpec:
+    """The contact wrench regularization (weight ``symbol`` of Table I) on both feet's
+    wrenches (inputs w_left, w_right)."""
+    return CostSpec(
+        "wrench",
+        (WeightSpec("wrench", (1e-8,), (1, 6), f"{symbol} contact wrench regularization, 1 or "
+                    "6 entries (fx, fy, fz, mx, my, mz) (1/N^2, 1/(N m)^2)"),),
+        lambda b: ca.vertcat(b.model.U["w_left"], b.model.U["w_right"]), inputs=True,
+        per_foot=True,
     )
 
 
@@ -131,13 +143,7 @@ WB_COSTS: tuple[CostSpec, ...] = (
                     "entries (1/(N m)^2)"),),
         lambda b: b.model.U["tau"], inputs=True,
     ),
-    CostSpec(
-        "wrench",
-        (WeightSpec("wrench", (1e-8,), (1, 6), "W_u contact wrench regularization, 1 or 6 "
-                    "entries (fx, fy, fz, mx, my, mz) (1/N^2, 1/(N m)^2)"),),
-        lambda b: ca.vertcat(b.model.U["w_left"], b.model.U["w_right"]), inputs=True,
-        per_foot=True,
-    ),
+    wrench_spec("W_u"),
 )
 
 
