@@ -26,13 +26,13 @@ from cfmpc.experiments.results import (
 )
 from cfmpc.experiments.sweep import (
     SweepInterrupted,
-    _HostLedger,
     build_base_config,
     build_spec,
     expand_runs,
     plan_sweep,
     run_sweep,
 )
+from cfmpc.experiments.sweep_run import _HostLedger
 
 
 def _setup(grids, repeats=1, **kw):
