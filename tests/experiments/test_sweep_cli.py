@@ -18,7 +18,10 @@ def _err(capsys) -> str:
     ("argv", "needle"),
     [
         (["sweep", "nope"], "unknown preset 'nope'"),
-        (["sweep", "--grid", "solver.max_itr=1,2"], "solver.max_itr: unknown config key"),
+        (
+            ["sweep", "--grid", "solver.max_itr=1,2"],
+            "--grid: solver.max_itr: unknown key (did you mean 'solver.max_iter'?)",
+        ),
         (["sweep", "--grid", "horizon.alpha=0.15"], "horizon.alpha"),
         (["sweep"], "nothing to sweep"),
         (["sweep", "sqp-iters", "--set", "solver.max_iter=3"], "--set solver.max_iter"),

@@ -167,7 +167,7 @@ def test_a_derived_value_without_a_finite_value_leaves_the_point_out():
     [
         (None, ["T=0.1,0.2"], [], [], "--grid T: not a config key"),
         (None, ["horizon.n=10"], ["horizon.dt_srb=T*2"], [], "unknown sweep variable 'T'"),
-        (None, ["horizon.n=10"], ["horizon.dt_sb=1"], [], "--derive horizon.dt_sb"),
+        (None, ["horizon.n=10"], ["horizon.dt_sb=1"], [], "--derive: horizon.dt_sb: unknown key"),
         (None, ["horizon.n=10"], ["horizon.dt_srb=horizon.dt_wbb"], [], "horizon.dt_wbb"),
         (None, ["horizon.n=10"], ["horizon.dt_srb"], [], "KEY=EXPRESSION"),
         (None, ["horizon.n=10"], ["horizon.dt_srb=1+"], [], "not an expression"),

@@ -5,13 +5,12 @@
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
-import typing
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 from cfmpc.config import Config, parse_overrides
+from cfmpc.configlib import leaf_type
 from cfmpc.errors import ConfigError
 from cfmpc.experiments.sweep_expr import parse_expr
 from cfmpc.experiments.sweep_presets import PRESETS
@@ -129,7 +128,7 @@ def build_spec(
     for item in grids:
         axis = item if isinstance(item, Axis) else parse_grid(item)
         if not is_variable(axis.key):
-            _check_key(axis.key, f"--grid {axis.key}")
+            _check_key(axis.key, "--grid")
         elif not axis.key.isidentifier():
             raise ConfigError(f"--grid {axis.key}: not a config key nor a variable name")
         if axis.key in seen:
@@ -155,7 +154,7 @@ def build_spec(
             extra.append(axis.key)
     for item in links:
         link = item if isinstance(item, Link) else parse_link(item)
-        _check_key(link.key, f"--link {link.key}")
+        _check_key(link.key, "--link")
         index = next((i for i, a in enumerate(axes) if a.key == link.source), None)
         if index is None:
             raise ConfigError(f"--link {link.key}: source {link.source} is not a swept key")
@@ -176,7 +175,7 @@ def build_spec(
             if not d.key.isidentifier():
                 raise ConfigError(f"{where}: not a config key nor a variable name")
         else:
-            _check_key(d.key, where)
+            _check_key(d.key, "--derive")
         if d.key in {a.key for a in axes} or d.key in {lk.key for a in axes for lk in a.links}:
             raise ConfigError(f"{where}: key is already swept or linked")
         if d.key in variables:
@@ -224,7 +223,7 @@ def _check_names(
                 names = sorted(n for n in known if is_variable(n))
                 hint = f" (known: {', '.join(names)})" if names else ""
                 raise ConfigError(f"{where}: unknown sweep variable {name!r}{hint}")
-            _check_key(name, f"{where}: {name}")
+            _check_key(name, where)
         if key is not None:
             known.add(key)
             later.discard(key)
@@ -237,20 +236,9 @@ def _check_names(
 
 
 def _check_key(key: str, where: str) -> None:
-    """Raise ConfigError (naming ``where`` and the key) unless ``key`` is a dotted config leaf."""
+    """Raise ConfigError (``where: key: ...``) unless ``key`` is a dotted config leaf."""
     parts = key.split(".")
     if not all(parts):
-        raise ConfigError(f"{where}: malformed dotted key")
-    tp: Any = Config
-    for i, part in enumerate(parts):
-        if not (dataclasses.is_dataclass(tp) and isinstance(tp, type)):
-            raise ConfigError(f"{where}: '{'.'.join(parts[:i])}' is a value, not a table")
-        names = [f.name for f in dataclasses.fields(tp) if f.init]
-        if part not in names:
-            close = difflib.get_close_matches(part, names, n=1, cutoff=0.6)
-            here = ".".join(parts[:i])
-            hint = f" (did you mean '{here + '.' if here else ''}{close[0]}'?)" if close else ""
-            raise ConfigError(f"{where}: unknown config key{hint}")
-        tp = typing.get_type_hints(tp)[part]
-    if dataclasses.is_dataclass(tp):
-        raise ConfigError(f"{where}: is a table, not a value")
+        raise ConfigError(f"{where}: {key}: malformed dotted key")
+    if dataclasses.is_dataclass(leaf_type(Config, parts, where, key)):
+        raise ConfigError(f"{where}: {key}: is a table, not a value")
