@@ -44,6 +44,7 @@ from cfmpc.experiments.sweep_tasks import (
     left_out_row,
     results_path,
 )
+from cfmpc.solver.codegen import default_cache_dir
 
 __all__ = ["SweepReport", "SweepInterrupted", "plan_sweep", "run_sweep", "run_tasks"]
 
@@ -229,7 +230,7 @@ def run_tasks(
                     f"walk_fn {walk_fn!r} cannot be sent to workers ({exc}); use a module-level "
                     "function or --jobs 1"
                 ) from exc
-        cache = str(Path(cache_dir).expanduser().resolve()) if cache_dir else _cache_dir()
+        cache = str((Path(cache_dir).expanduser() if cache_dir else default_cache_dir()).resolve())
         runs = str(Path(runs_dir).resolve()) if runs_dir else None
         logs = str(Path(log_dir).resolve()) if log_dir else None
         pending = [
@@ -263,12 +264,6 @@ def run_tasks(
             raise SweepInterrupted(report) from exc
         bar.close()
     return report
-
-
-def _cache_dir() -> str:
-    env = os.environ.get("CFMPC_CACHE_DIR")
-    root = Path(env).expanduser() if env else Path.home() / ".cache" / "cfmpc"
-    return str(root.resolve())
 
 
 def _write_base_config(folder: Path, base: Config) -> None:
