@@ -28,13 +28,7 @@ from cfmpc.config import Config, config_hash, to_toml
 from cfmpc.errors import CfmpcError, ConfigError
 from cfmpc.experiments.results import ResultsWriter, done_keys, read_rows, row_key
 from cfmpc.experiments.sweep_engines import RunProgress, run_inline, run_pool, run_ray
-from cfmpc.experiments.sweep_run import (
-    PrebuildFn,
-    WalkFn,
-    _real_walk,
-    default_prebuild,
-    error_text,
-)
+from cfmpc.experiments.sweep_run import PrebuildFn, WalkFn, default_prebuild, error_text
 from cfmpc.experiments.sweep_spec import LeftOut, SweepSpec
 from cfmpc.experiments.sweep_tasks import (
     RunTask,
@@ -196,8 +190,6 @@ def run_tasks(
     of points not run, each row written once; bar_label: the progress bar's name; the other
     arguments as in :func:`run_sweep`."""
     stream = stream if stream is not None else sys.stderr
-    if walk_fn is None:
-        _real_walk()  # fail before any run when the closed loop is not available
     jobs = default_jobs() if jobs is None else jobs
     if jobs < 1:
         raise ConfigError(f"--jobs: must be >= 1, got {jobs}")

@@ -48,16 +48,6 @@ WalkFn = Callable[[Config], Mapping[str, Any]]
 PrebuildFn = Callable[[Config], object]
 
 
-def _real_walk() -> Callable[..., Any]:
-    """``cfmpc.sim.walk.run_walk`` once its controller factory imports, else CfmpcError."""
-    try:
-        from cfmpc.sim.walk import load_controller_factory, run_walk
-    except ImportError as exc:
-        raise CfmpcError(f"the sweep's default walk needs cfmpc.sim.walk.run_walk: {exc}") from exc
-    load_controller_factory()  # raises ControllerUnavailableError (a CfmpcError) with the cause
-    return run_walk
-
-
 def default_walk(cfg: Config, *, out_dir: str | Path | None = None) -> dict[str, Any]:
     """One closed-loop walk (:func:`cfmpc.sim.walk.run_walk`, no plots) -> its summary.
 
@@ -67,7 +57,7 @@ def default_walk(cfg: Config, *, out_dir: str | Path | None = None) -> dict[str,
     """
     import numpy as np
 
-    run_walk = _real_walk()
+    from cfmpc.sim.walk import run_walk
 
     with tempfile.TemporaryDirectory(prefix="cfmpc-sweep-") as tmp:
         res = run_walk(cfg, out_dir=out_dir if out_dir is not None else tmp, plots=False)
