@@ -17,6 +17,7 @@ from sweep_fakes import TESTS_DIR
 from cfmpc.cli import main
 from cfmpc.config import load_config
 from cfmpc.experiments import robustness as R
+from cfmpc.experiments import robustness_scenarios, robustness_suites
 from cfmpc.experiments.results import read_rows
 from cfmpc.gait.schedule import ContactSchedule
 from cfmpc.sim.metrics import tracking
@@ -155,7 +156,8 @@ def _tiny_suite() -> R.Suite:
     )
     pushes = R.PushSet((0.0, 90.0), ("ds", "ss_left_early"), start=10.0, cap=40.0,
                        resolution=2.5)
-    commands = (R._step((0.3, 0.0, 0.4), 6.0), R._step((-0.2, 0.0, 0.0), 6.0))
+    step = robustness_suites._step
+    commands = (step((0.3, 0.0, 0.4), 6.0), step((-0.2, 0.0, 0.0), 6.0))
     return R.Suite("tiny", "test suite", pushes, levels, commands)
 
 
@@ -212,7 +214,7 @@ def test_a_changed_scenario_definition_is_a_new_run_and_the_old_rows_drop_out(
     ledger = tmp_path / "ledger"
     first = R.run_suite(suite, base, tmp_path, walk_fn=fake_scenario_walk, progress=False,
                         runs_dir=ledger)
-    original = R._perturbation_of
+    original = robustness_scenarios._perturbation_of
 
     def heavier(key, level, seed):  # friction runs now also carry joint damping
         p = original(key, level, seed)
@@ -220,7 +222,7 @@ def test_a_changed_scenario_definition_is_a_new_run_and_the_old_rows_drop_out(
             p["joint_damping"] = 0.1
         return p
 
-    monkeypatch.setattr(R, "_perturbation_of", heavier)
+    monkeypatch.setattr(robustness_scenarios, "_perturbation_of", heavier)
     again = R.run_suite(suite, base, tmp_path, walk_fn=fake_scenario_walk, progress=False,
                         runs_dir=ledger)
     assert again["executed"] == 8  # 4 friction levels x 2 seeds; payload and pushes kept
