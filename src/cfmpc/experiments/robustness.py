@@ -68,7 +68,6 @@ from cfmpc.experiments.robustness_suites import (
     select,
 )
 from cfmpc.experiments.robustness_walk import CommandProfile, scenario_walk
-from cfmpc.experiments.sweep_driver import SweepInterrupted
 from cfmpc.experiments.sweep_run import load_walk_fn
 from cfmpc.experiments.sweep_tasks import results_path
 from cfmpc.sim.log import check_out_dir
@@ -150,22 +149,15 @@ def cli_robustness(args: Any, stream: TextIO | None = None) -> int:
     from cfmpc.robot import load_robot
 
     load_robot(base.sim.robot)  # a missing or malformed robot: one line before any run
-    if walk_fn is None:
-        from cfmpc.sim.walk import load_controller_factory
-
-        load_controller_factory()  # no controller: one clear line before any run
     command = "cfmpc " + " ".join(shlex.quote(a) for a in getattr(args, "argv", []) or [])
     print(f"cfmpc robustness {suite.name}: {suite.description}; robot {base.sim.robot} -> "
           f"{out}", file=out_stream)
     t0 = time.perf_counter()
-    try:
-        counts = run_suite(
-            suite, base, out, walk_fn=walk_fn, jobs=args.jobs or 1, ray_address=args.ray,
-            cache_dir=args.cache_dir, keep_logs=args.keep_logs, retry_errors=args.retry_errors,
-            progress=not args.quiet,
-        )
-    except SweepInterrupted:
-        raise
+    counts = run_suite(
+        suite, base, out, walk_fn=walk_fn, jobs=args.jobs or 1, ray_address=args.ray,
+        cache_dir=args.cache_dir, keep_logs=args.keep_logs, retry_errors=args.retry_errors,
+        progress=not args.quiet,
+    )
     wall = time.perf_counter() - t0
     if counts["executed"] == 0:  # a rebuild: keep the command that ran the suite
         try:
