@@ -34,9 +34,11 @@ __all__ = [
     "difference",
     "rechart",
     "rechart_rotations",
+    "SMALL_ANGLE",
 ]
 
-_SMALL = 1e-8
+#: Rotation angle (rad) below which exp / log use their series.
+SMALL_ANGLE = 1e-8
 _XYZW_OF_WXYZ = (1, 2, 3, 0)
 
 
@@ -59,7 +61,7 @@ def so3_exp(w: np.ndarray) -> np.ndarray:
     w = np.asarray(w, dtype=float)
     th = np.linalg.norm(w, axis=-1)[..., None, None]
     K = hat(w)
-    small = th < _SMALL
+    small = th < SMALL_ANGLE
     ths = np.where(small, 1.0, th)
     a = np.where(small, 1.0 - th**2 / 6.0, np.sin(ths) / ths)
     b = np.where(small, 0.5 - th**2 / 24.0, (1.0 - np.cos(ths)) / ths**2)
@@ -75,7 +77,7 @@ def so3_log(R: np.ndarray) -> np.ndarray:
         [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
         -1,
     )
-    small = th < _SMALL
+    small = th < SMALL_ANGLE
     s = np.sin(np.where(small, 1.0, th))
     w = np.where(small[..., None], vee, vee * (th / s)[..., None])
     # near pi, sin(th) -> 0: recover the axis from the symmetric part instead
@@ -86,7 +88,7 @@ def so3_log(R: np.ndarray) -> np.ndarray:
         axis = np.empty((len(Rp), 3))
         for i, Bi in enumerate(B):
             j = int(np.argmax(np.diag(Bi)))
-            col = Bi[:, j] / np.sqrt(max(Bi[j, j], _SMALL))
+            col = Bi[:, j] / np.sqrt(max(Bi[j, j], SMALL_ANGLE))
             sign = np.sign(col @ vee[near_pi][i]) or 1.0
             axis[i] = sign * col / np.linalg.norm(col)
         w[near_pi] = axis * th[near_pi][:, None]
@@ -170,7 +172,7 @@ def quat_exp(w: Any) -> np.ndarray:
     """Unit quaternions [x, y, z, w] (..., 4) of Exp(w) for rotation vectors w (..., 3) (rad)."""
     w = np.asarray(w, dtype=float)
     th = np.sqrt(np.einsum("...i,...i->...", w, w))
-    small = th < _SMALL
+    small = th < SMALL_ANGLE
     k = np.where(small, 0.5 - th * th / 48.0, np.sin(0.5 * th) / np.where(small, 1.0, th))
     out = np.empty(w.shape[:-1] + (4,))
     out[..., :3] = k[..., None] * w
@@ -184,7 +186,7 @@ def quat_log(quat: Any) -> np.ndarray:
     v, w = q[..., :3], q[..., 3]
     n = np.sqrt(np.einsum("...i,...i->...", v, v))
     aw = np.abs(w)
-    small = n < _SMALL
+    small = n < SMALL_ANGLE
     # angle / n = 2 atan2(n, |w|) / n; for tiny n its series 2/|w| (1 - n^2/(3 w^2)) is 2/|w|;
     # q and -q are the same rotation: the sign of w picks the angle in [0, pi]
     f = np.where(small, 2.0 / np.where(aw > 0.0, aw, 1.0),
@@ -230,7 +232,7 @@ def integrate(q0: Any, dq: Any, R0: np.ndarray | None = None) -> np.ndarray:
         R0 = quat_matrix(q0[3:7])
     wx, wy, wz = float(dq[3]), float(dq[4]), float(dq[5])
     th = math.sqrt(wx * wx + wy * wy + wz * wz)
-    k = 0.5 - th * th / 48.0 if th < _SMALL else math.sin(0.5 * th) / th
+    k = 0.5 - th * th / 48.0 if th < SMALL_ANGLE else math.sin(0.5 * th) / th
     ex, ey, ez, ew = k * wx, k * wy, k * wz, math.cos(0.5 * th)
     x, y, z, w = (float(a) for a in q0[3:7])
     q = np.empty_like(q0)

@@ -40,6 +40,7 @@ def make_parts(robot, cfg: Config, kin: SymbolicKinematics) -> Parts:
     problem = build_problem(models)
     values = kin.evaluate(robot.q_stand, np.zeros(robot.nv))
     nominal = np.concatenate([values[f"sole_position_body_{s}"][:2] for s in ("left", "right")])
-    refs = References(robot, cfg, models.n_wb, models.dt_wb, models.geometry.fz_max, nominal)
+    refs = References(robot, cfg, models.n_wb, models.dt_wb, models.geometry.fz_max, nominal,
+                      kin=kin)
     return Parts(robot, cfg, kin, models, problem, refs, Linearization(robot),
                  TermWriter(problem, models))

@@ -88,7 +88,7 @@ def test_set_command_reaches_the_references(robot):
     assert ref.base_yaw[-1] > 0
     lin = controller.linearization
     lin.wb_params(robot.q_stand, np.zeros(robot.nv))
-    tick = tb.tick(0.25, robot.q_stand, np.zeros(robot.nv), lin.jc)
+    tick = tb.tick(0.25, robot.q_stand, np.zeros(robot.nv), lin.jc, lin.sole_rot)
     assert tick.gait.base_vel[0, 0] == 0.1
     controller.set_command(cfg_target.vx, cfg_target.vy, cfg_target.wz)
     ref = tb.sampler.sample(0.25)

@@ -9,7 +9,7 @@ from controller_parts import make_parts
 
 from cfmpc.controller import references as refs_mod
 from cfmpc.controller import swing_xy_shape
-from cfmpc.lie import quat_matrix
+from cfmpc.controller.reference_math import TICK_OUTPUTS
 
 
 def _random_state(robot, rng):
@@ -23,14 +23,14 @@ def _random_state(robot, rng):
 def test_base_references_approach_the_targets_consistently(parts):
     """Height / roll / pitch references decay to the target with matching velocities, and
     are exactly the targets (zero velocity) at the target."""
-    robot, tb = parts.robot, parts.references
+    robot = parts.robot
     tau = refs_mod.APPROACH_TIME
     assert tau is not None and tau > 0
     q = robot.q_stand.copy()
     q[2] += 0.02
     q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0.03, -0.05, 0.2)).coeffs()
-    ref = tb.sampler.sample(1.0)
-    pose, vel = tb.base_refs(q, quat_matrix(q[3:7]), ref)
+    tick, _ = parts.tick(1.0, q, np.zeros(robot.nv))
+    ref, pose, vel = tick.gait, tick.pose, tick.vel_ref
     tk = ref.t - ref.t[0]
     target = ref.base_height[0]
     np.testing.assert_allclose(pose[:, 2], (target - q[2]) * (1.0 - np.exp(-tk / tau)),
@@ -53,7 +53,8 @@ def test_base_references_approach_the_targets_consistently(parts):
     # at the target: no correction
     q = robot.q_stand.copy()
     q[2] = target
-    pose, vel = tb.base_refs(q, quat_matrix(q[3:7]), ref)
+    tick, _ = parts.tick(1.0, q, np.zeros(robot.nv))
+    pose, vel = tick.pose, tick.vel_ref
     np.testing.assert_allclose(pose[:, 2:5], 0.0, atol=1e-12)
     np.testing.assert_allclose(vel[:, 2:5], 0.0, atol=1e-12)
 
@@ -93,17 +94,38 @@ def test_srb_foot_reference_is_below_the_hip_at_mid_stance(parts, heron, heron_k
     lift-off at the commanded speed; standing (v = 0): the nominal point."""
     cfg, tb, n_wb = parts.cfg, parts.references, parts.models.n_wb
     vx, half = cfg.target.vx, 0.5 * cfg.gait.stance_time
-    nominal = tb._foot_nominal_xy
+    nominal = tb.constants.foot_nominal_xy
     # left touches down at 0.4 s and lifts off at 0.9 s; sample its stance
     for t_node, expected in ((0.4, half), (0.65, 0.0), (0.9 - 1e-6, -half)):
-        ref = tb.sampler.sample(t_node - tb.sampler.horizon.node_times()[n_wb])
-        p = tb.foot_pos_ref(ref, slice(n_wb, n_wb + 1))
-        assert ref.contact[n_wb, 0]
+        tick, _ = parts.tick(t_node - tb.sampler.horizon.node_times()[n_wb], heron.q_stand,
+                             np.zeros(heron.nv))
+        p = tick.foot_pos_ref[n_wb:n_wb + 1]
+        assert tick.contact[n_wb, 0]
         assert p[0, 0] == pytest.approx(nominal[0] + vx * expected, abs=1e-6)
         assert p[0, 1] == pytest.approx(nominal[1], abs=1e-12)
     standing = make_parts(heron, cfg.replace_dotted({"gait.kind": "stand", "target.vx": 0.0}),
                           heron_kin)
-    tbs = standing.references
-    ref = tbs.sampler.sample(0.3)
-    p = tbs.foot_pos_ref(ref, slice(n_wb, n_wb + standing.models.n_srb + 1))
+    tick, _ = standing.tick(0.3, heron.q_stand, np.zeros(heron.nv))
+    p = tick.foot_pos_ref[n_wb:]
     np.testing.assert_allclose(p, np.broadcast_to(nominal, p.shape))
+
+
+def test_compiled_references_equal_their_casadi_expressions(parts):
+    """The tick's compiled function gives CasADi's own evaluation of its expressions, on a
+    random state and a mid-swing tick (every output, every entry)."""
+    robot, tb = parts.robot, parts.references
+    rng = np.random.default_rng(7)
+    q, v = _random_state(robot, rng)
+    parts.lin.update(q, v)
+    ref = tb.sampler.sample(0.3)
+    tb.velocity_offset = np.array([0.02, -0.01])
+    args = [q, v, *parts.lin.jc, *parts.lin.sole_rot, ref.t, ref.contact, ref.swing_phase,
+            ref.foot_height, ref.foot_vz, ref.time_to_touchdown, ref.base_vel, ref.base_height,
+            ref.base_xy, ref.base_yaw, tb.velocity_offset]
+    compiled = tb._compiled(*args)
+    expected = tb.function(*[np.asarray(a, float).ravel() for a in args])
+    assert len(compiled) == len(expected) == len(TICK_OUTPUTS)
+    for name, c, e in zip(TICK_OUTPUTS, compiled, expected, strict=True):
+        np.testing.assert_allclose(c.ravel(), np.asarray(e).ravel(), rtol=1e-12, atol=1e-12,
+                                   err_msg=name)
+        assert np.all(np.isfinite(c)), name

@@ -112,10 +112,12 @@ def test_standing_plan_with_ipopt_is_static(setup):
     q, v = robot.q_stand.copy(), np.zeros(robot.nv)
     vals = kin.evaluate(q, np.zeros(18))
     nominal = np.concatenate([vals[f"sole_position_body_{s}"][:2] for s in ("left", "right")])
-    refs = References(robot, cfg, models.n_wb, models.dt_wb, models.geometry.fz_max, nominal)
+    refs = References(robot, cfg, models.n_wb, models.dt_wb, models.geometry.fz_max, nominal,
+                      kin=kin)
     lin = Linearization(robot)
     wb = lin.wb_params(q, v)
-    TermWriter(prob, models).write(data, refs.tick(0.0, q, v, lin.jc), wb, lin.srb_params(q))
+    TermWriter(prob, models).write(data, refs.tick(0.0, q, v, lin.jc, lin.sole_rot), wb,
+                                   lin.srb_params(q))
     x0 = np.concatenate([np.zeros(18), v])
     data.set_x0(x0)
     xs = np.concatenate([np.zeros(12), vals["sole_position_body_left"],

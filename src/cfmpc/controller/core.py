@@ -76,7 +76,8 @@ class Controller:
         values = self.kin.evaluate(robot.q_stand, np.zeros(robot.nv))
         nominal = np.concatenate([values[f"sole_position_body_{s}"][:2] for s in SIDES])
         self.references = References(robot, cfg, self.models.n_wb, self.models.dt_wb,
-                                     self.models.geometry.fz_max, nominal)
+                                     self.models.geometry.fz_max, nominal, kin=self.kin,
+                                     cache_dir=cache_dir)
         self.linearization = Linearization(robot)
         self.writer = TermWriter(self.problem, self.models)
         self.solver = Solver(self.problem, cfg.solver, cache_dir=cache_dir)

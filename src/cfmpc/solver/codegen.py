@@ -31,7 +31,8 @@ from cfmpc.errors import SolverError
 from cfmpc.ocp.problem import Problem
 from cfmpc.solver import _native
 
-__all__ = ["FUN_KINDS", "CompiledProblem", "default_cache_dir", "generate_c", "build"]
+__all__ = ["FUN_KINDS", "CompiledProblem", "default_cache_dir", "generate_c", "build",
+           "build_function"]
 
 FUN_KINDS = _native.FUN_KINDS
 
@@ -103,11 +104,36 @@ def build(
 ) -> CompiledProblem:
     """Generate, hash and (only when not cached) compile the problem's shared object."""
     code, names = generate_c(problem)
+    path, key, dt = _compile_cached(f"problem '{problem.name}'", problem.name, code, cache_dir,
+                                    cc, cflags)
+    return CompiledProblem(path, key, names, dt)
+
+
+def build_function(
+    f: ca.Function,
+    cache_dir: str | os.PathLike[str] | None = None,
+    *,
+    cc: str = "gcc",
+    cflags: tuple[str, ...] = DEFAULT_CFLAGS,
+) -> Path:
+    """The cached shared object of one CasADi function (symbol ``f.name()``, casadi's calling
+    convention with ``int`` indices), compiled only when its generated C is new."""
+    cg = ca.CodeGenerator(f"cfmpc_{f.name()}.c", {"casadi_int": "int", "with_header": False})
+    cg.add(f)
+    return _compile_cached(f"function '{f.name()}'", f.name(), cg.dump(), cache_dir, cc,
+                           cflags)[0]
+
+
+def _compile_cached(what: str, name: str, code: str,
+                    cache_dir: str | os.PathLike[str] | None, cc: str,
+                    cflags: tuple[str, ...]) -> tuple[Path, str, float | None]:
+    """(path, key, build time in s or None when cached) of ``code`` compiled as
+    ``<cache_dir>/<name>-<key>.so``; what: the thing compiled, for messages."""
     flags = tuple(cflags) + ("-fPIC", "-shared")
     try:
         compiler = _compiler_id(cc)
     except SolverError as exc:
-        raise SolverError(f"problem '{problem.name}': {exc}") from None
+        raise SolverError(f"{what}: {exc}") from None
     h = hashlib.sha256()
     for part in (code, compiler, " ".join(flags), str(_native._GLUE_ABI_VERSION)):
         h.update(part.encode())
@@ -117,15 +143,13 @@ def build(
     try:
         root.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise SolverError(
-            f"problem '{problem.name}': cannot create cache dir {root}: {exc}"
-        ) from None
-    so_path = root / f"{problem.name}-{key}.so"
+        raise SolverError(f"{what}: cannot create cache dir {root}: {exc}") from None
+    so_path = root / f"{name}-{key}.so"
     if so_path.exists():
-        return CompiledProblem(so_path, key, names, None)
+        return so_path, key, None
 
     t0 = time.perf_counter()
-    fd, tmp_c = tempfile.mkstemp(prefix=f".{problem.name}-{key}-", suffix=".c", dir=root)
+    fd, tmp_c = tempfile.mkstemp(prefix=f".{name}-{key}-", suffix=".c", dir=root)
     tmp_so = tmp_c[:-2] + ".so"
     try:
         with os.fdopen(fd, "w") as fh:
@@ -134,12 +158,10 @@ def build(
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True)
         except OSError as exc:
-            raise SolverError(f"problem '{problem.name}': cannot run '{cc}': {exc}") from None
+            raise SolverError(f"{what}: cannot run '{cc}': {exc}") from None
         if proc.returncode != 0:
             tail = "\n".join(proc.stderr.strip().splitlines()[-15:])
-            raise SolverError(
-                f"problem '{problem.name}': compiling the generated code failed:\n{tail}"
-            )
+            raise SolverError(f"{what}: compiling the generated code failed:\n{tail}")
         os.replace(tmp_so, so_path)
         os.replace(tmp_c, so_path.with_suffix(".c"))
     finally:
@@ -149,5 +171,5 @@ def build(
             except FileNotFoundError:
                 pass
     dt = time.perf_counter() - t0
-    print(f"cfmpc: compiled problem '{problem.name}' in {dt:.2f} s -> {so_path}", file=sys.stderr)
-    return CompiledProblem(so_path, key, names, dt)
+    print(f"cfmpc: compiled {what} in {dt:.2f} s -> {so_path}", file=sys.stderr)
+    return so_path, key, dt

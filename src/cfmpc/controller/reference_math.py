@@ -1,0 +1,230 @@
+"""The maths of the per-tick references as one CasADi function, compiled once (ours; the
+choices are documented in :mod:`cfmpc.controller.references` and ``configs/paper.toml``).
+
+Inputs: the measured state (q0, v0), the sole Jacobians and rotations at q0, the gait sampled
+on the horizon's rows and the velocity offset of the integral action; outputs: every array of
+a :class:`~cfmpc.controller.references.Tick`. Array shapes are numpy's (C order, see
+:mod:`cfmpc.solver.compiled`); ``n1`` = horizon rows, ``rows`` = WB rows (n_wb + 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from cfmpc.kinematics import SymbolicKinematics, quat_matrix_sx
+from cfmpc.lie import SMALL_ANGLE
+from cfmpc.solver.compiled import sx_array, sx_flat
+
+__all__ = ["ReferenceConstants", "TICK_INPUTS", "TICK_OUTPUTS", "tick_function",
+           "swing_xy_shape"]
+
+SIDES = ("left", "right")
+
+#: Inputs of the tick function, in order: name -> shape key (see _shapes).
+TICK_INPUTS = ("q0", "v0", "jc_left", "jc_right", "sole_rot_left", "sole_rot_right", "t",
+               "contact", "swing_phase", "foot_height", "foot_vz", "time_to_touchdown",
+               "base_vel", "base_height", "base_xy", "base_yaw", "velocity_offset")
+#: Outputs, in order (the Tick fields of the same names).
+TICK_OUTPUTS = ("R0", "pose", "vel_ref", "held_vals", "foot_height_ref", "joint_pos_ref",
+                "joint_vel_ref", "foot_vel_ref", "foot_pos_ref")
+
+
+def swing_xy_shape(s):
+    """Profile of the swing foot's horizontal velocity reference over the swing phase s in
+    [0, 1] (numpy or CasADi): 1.25 (1 - (2 s - 1)^4), mean 1 (the foot covers the full step),
+    0 at lift-off and touchdown (like the vertical arc's velocity: a controlled touchdown),
+    flat in between (peak 1.25 x the mean speed)."""
+    return 1.25 * (1.0 - (2.0 * s - 1.0) ** 4)
+
+
+@dataclass(frozen=True)
+class ReferenceConstants:
+    """What the robot, the gait and the horizon fix for the references.
+
+    n1, n_wb: horizon rows and WB stages; nq, nv; dt_wb (s); walking: the gait walks;
+    swing_speed: cycle / swing time; stance_time, swing_time (s); approach_time: time constant
+    of the height / tilt approach (s; None = step references); q_stand_joints (nj,);
+    foot_nominal_xy (4,): SRB foot references of a standing robot (base frame, m);
+    leg_cols: the 6 columns of v each sole depends on; ground_height (m), ground_angle (rad):
+    largest support surface depth / tilt read from a standing foot; touch_height (m): sole
+    height below which a foot rests on the floor.
+    """
+
+    n1: int
+    n_wb: int
+    nq: int
+    nv: int
+    dt_wb: float
+    walking: bool
+    swing_speed: float
+    stance_time: float
+    swing_time: float
+    approach_time: float | None
+    q_stand_joints: np.ndarray
+    foot_nominal_xy: np.ndarray
+    leg_cols: tuple[np.ndarray, np.ndarray]
+    ground_height: float
+    ground_angle: float
+    touch_height: float
+
+
+def _shapes(c: ReferenceConstants) -> dict[str, tuple[int, ...]]:
+    n1, rows, nj = c.n1, c.n_wb + 1, c.nv - 6
+    return {"q0": (c.nq,), "v0": (c.nv,), "jc_left": (6, c.nv), "jc_right": (6, c.nv),
+            "sole_rot_left": (3, 3), "sole_rot_right": (3, 3), "t": (n1,), "contact": (n1, 2),
+            "swing_phase": (n1, 2), "foot_height": (n1, 2), "foot_vz": (n1, 2),
+            "time_to_touchdown": (n1, 2), "base_vel": (n1, 6), "base_height": (n1,),
+            "base_xy": (n1, 2), "base_yaw": (n1,), "velocity_offset": (2,),
+            "R0": (3, 3), "pose": (n1, 6), "vel_ref": (n1, 6), "held_vals": (n1, 2, 3),
+            "foot_height_ref": (n1, 2), "joint_pos_ref": (nj,), "joint_vel_ref": (rows, nj),
+            "foot_vel_ref": (rows, 6), "foot_pos_ref": (n1, 4)}
+
+
+def _clip(x, lo, hi):
+    return ca.fmin(ca.fmax(x, lo), hi)
+
+
+def _atan2_tilt(R) -> tuple[ca.SX, ca.SX]:
+    """ZYX (roll, pitch) of a rotation matrix (rad)."""
+    return (ca.atan2(R[2, 1], R[2, 2]),
+            ca.atan2(-R[2, 0], ca.sqrt(R[2, 1] ** 2 + R[2, 2] ** 2)))
+
+
+def _quat_from_rpy(roll, pitch, yaw) -> list[ca.SX]:
+    """[x, y, z, w] of Rz(yaw) Ry(pitch) Rx(roll) (as cfmpc.lie.quat_from_rpy)."""
+    cx, sx = ca.cos(0.5 * roll), ca.sin(0.5 * roll)
+    cy, sy = ca.cos(0.5 * pitch), ca.sin(0.5 * pitch)
+    cz, sz = ca.cos(0.5 * yaw), ca.sin(0.5 * yaw)
+    return [cz * cy * sx - sz * sy * cx, cz * sy * cx + sz * cy * sx,
+            sz * cy * cx - cz * sy * sx, cz * cy * cx + sz * sy * sx]
+
+
+def _quat_mul(a, b) -> list[ca.SX]:
+    """Hamilton product a b of [x, y, z, w] lists (as cfmpc.lie.quat_mul)."""
+    x1, y1, z1, w1 = a
+    x2, y2, z2, w2 = b
+    return [(w1 * x2 + w2 * x1) + (y1 * z2 - z1 * y2), (w1 * y2 + w2 * y1) + (z1 * x2 - x1 * z2),
+            (w1 * z2 + w2 * z1) + (x1 * y2 - y1 * x2), w1 * w2 - (x1 * x2 + y1 * y2 + z1 * z2)]
+
+
+def _quat_log(q) -> ca.SX:
+    """Rotation vector (rad, angle in [0, pi]) of a unit [x, y, z, w] (as cfmpc.lie.quat_log)."""
+    v, w = ca.vertcat(*q[:3]), q[3]
+    n = ca.norm_2(v)
+    aw = ca.fabs(w)
+    small = n < SMALL_ANGLE
+    f = ca.if_else(small, 2.0 / ca.if_else(aw > 0.0, aw, 1.0),
+                   2.0 * ca.atan2(n, aw) / ca.if_else(small, 1.0, n))
+    return ca.copysign(f, w) * v
+
+
+def tick_function(kin: SymbolicKinematics, c: ReferenceConstants
+                  ) -> tuple[ca.Function, list[tuple[int, ...]], list[tuple[int, ...]]]:
+    """(the function, its input shapes, its output shapes) of the tick references."""
+    shapes = _shapes(c)
+    syms, m = [], {}
+    for name in TICK_INPUTS:
+        s, mat = sx_array(name, shapes[name])
+        syms.append(s)
+        m[name] = mat
+    n1, rows, n_wb = c.n1, c.n_wb + 1, c.n_wb
+    q0, v0 = m["q0"], m["v0"]
+    contact = m["contact"]
+
+    # support surface under each sole at node 1 (q1 = q0 (+) dt_wb v0): height, roll, pitch
+    ground = []
+    for side in SIDES:
+        z = kin.sole_position(c.dt_wb * v0, q0, side)[2]
+        roll, pitch = _atan2_tilt(kin.sole_rotation(c.dt_wb * v0, q0, side))
+        touching = z <= c.touch_height
+        ground.append([_clip(z, -c.ground_height, 0.0),
+                       ca.if_else(touching, _clip(roll, -c.ground_angle, c.ground_angle), 0.0),
+                       ca.if_else(touching, _clip(pitch, -c.ground_angle, c.ground_angle), 0.0)])
+    # a foot standing at t0 holds that surface until it first lifts off
+    held_vals = ca.SX.zeros(n1, 6)
+    for i in range(2):
+        held = contact[0, i]
+        for k in range(n1):
+            if k > 0:
+                held = held * contact[k, i]
+            for j in range(3):
+                held_vals[k, 3 * i + j] = held * ground[i][j]
+
+    # base pose and velocity references (References.base_refs)
+    R0 = quat_matrix_sx(q0[3:7] / ca.norm_2(q0[3:7]))
+    yaw0 = ca.atan2(R0[1, 0], R0[0, 0])
+    roll0, pitch0 = _atan2_tilt(R0)
+    t = m["t"]
+    if c.approach_time is None:
+        decay, rate = ca.SX.zeros(n1), ca.SX.zeros(n1)
+    else:
+        decay = ca.exp(-(t - t[0]) / c.approach_time)
+        rate = decay / -c.approach_time
+    cy, sy = ca.cos(yaw0), ca.sin(yaw0)
+    bxy, bv = m["base_xy"], m["base_vel"]
+    z_err = q0[2] - m["base_height"]
+    conj0 = [-q0[3], -q0[4], -q0[5], q0[6]]
+    nq0 = ca.norm_2(q0[3:7])
+    conj0 = [a / nq0 for a in conj0]
+    pose = ca.SX.zeros(n1, 6)
+    pose[:, 0] = bxy[:, 0] * cy - bxy[:, 1] * sy
+    pose[:, 1] = bxy[:, 0] * sy + bxy[:, 1] * cy
+    pose[:, 2] = z_err * (decay - 1.0)
+    for k in range(n1):
+        q_ref = _quat_from_rpy(roll0 * decay[k], pitch0 * decay[k], yaw0 + m["base_yaw"][k])
+        pose[k, 3:6] = _quat_log(_quat_mul(conj0, q_ref)).T
+    ox, oy = m["velocity_offset"][0], m["velocity_offset"][1]
+    lin_w = ca.horzcat((bv[:, 0] + ox) * cy - (bv[:, 1] + oy) * sy,
+                       (bv[:, 0] + ox) * sy + (bv[:, 1] + oy) * cy,
+                       bv[:, 2] + z_err * rate)
+    ang = ca.mtimes(bv[:, 3:6], R0)
+    vel_ref = ca.horzcat(ca.mtimes(lin_w, R0), ang[:, 0] + roll0 * rate,
+                         ang[:, 1] + pitch0 * rate, ang[:, 2])
+
+    # swing sole velocity references (world): shaped horizontal, the arc's vertical
+    v_world_xy = ca.vertcat(cy * bv[0, 0] - sy * bv[0, 1], sy * bv[0, 0] + cy * bv[0, 1])
+    foot_vel = ca.SX.zeros(rows, 6)
+    for i in range(2):
+        speed = c.swing_speed * (1.0 - contact[:rows, i]) * swing_xy_shape(
+            m["swing_phase"][:rows, i])
+        foot_vel[:, 3 * i] = speed * v_world_xy[0]
+        foot_vel[:, 3 * i + 1] = speed * v_world_xy[1]
+        foot_vel[:, 3 * i + 2] = m["foot_vz"][:rows, i]
+
+    # SRB foot references (References.foot_pos_ref) on the SRB rows
+    foot_pos = ca.SX.zeros(n1, 4)
+    for k in range(n_wb, n1):
+        for i in range(2):
+            for j in range(2):
+                foot_pos[k, 2 * i + j] = float(c.foot_nominal_xy[2 * i + j])
+            if not c.walking:
+                continue
+            half = 0.5 * c.stance_time
+            to_liftoff = m["time_to_touchdown"][k, i] - c.swing_time
+            d = ca.if_else(contact[k, i] > 0.5, to_liftoff - half,
+                           (2.0 * m["swing_phase"][k, i] - 1.0) * half)
+            d = _clip(d, -half, half)
+            for j in range(2):
+                foot_pos[k, 2 * i + j] += d * bv[k, j]
+
+    # joint velocity references: each leg's differential IK of the base and sole references
+    joint_vel = ca.SX.zeros(rows, c.nv)
+    for i, side in enumerate(SIDES):
+        J, R = m[f"jc_{side}"], m[f"sole_rot_{side}"]
+        cols = [int(j) for j in c.leg_cols[i]]
+        rhs = -ca.mtimes(vel_ref[:rows, :], J[:, :6].T)
+        rhs[:, :3] += ca.mtimes(foot_vel[:, 3 * i:3 * i + 3], R)
+        sol = ca.solve(J[:, cols], rhs.T).T
+        for a, col in enumerate(cols):
+            joint_vel[:, col] = sol[:, a]
+
+    outs = {"R0": R0, "pose": pose, "vel_ref": vel_ref, "held_vals": held_vals,
+            "foot_height_ref": m["foot_height"] + ca.horzcat(held_vals[:, 0], held_vals[:, 3]),
+            "joint_pos_ref": ca.DM(c.q_stand_joints) - q0[7:],
+            "joint_vel_ref": joint_vel[:, 6:], "foot_vel_ref": foot_vel, "foot_pos_ref": foot_pos}
+    f = ca.Function("cfmpc_tick_refs", syms, [sx_flat(outs[k]) for k in TICK_OUTPUTS],
+                    list(TICK_INPUTS), list(TICK_OUTPUTS), {"cse": True})
+    return f, [shapes[k] for k in TICK_INPUTS], [shapes[k] for k in TICK_OUTPUTS]

@@ -1,0 +1,105 @@
+"""A CasADi function compiled to C and called on numpy arrays (one C crossing per call).
+
+The function's inputs and outputs are dense column vectors holding C-order numpy arrays of
+declared shapes (:func:`sx_array` and :func:`sx_flat` build them), so a call passes the input
+arrays' memory as is and returns fresh output arrays of their shapes: no conversion, no copy
+beyond a float64 C-contiguous view of each input.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+
+from cfmpc.errors import SolverError
+from cfmpc.solver.codegen import build_function
+
+__all__ = ["CompiledFunction", "sx_array", "sx_flat"]
+
+Shape = tuple[int, ...]
+
+
+def sx_array(name: str, shape: Shape) -> tuple[ca.SX, ca.SX]:
+    """(the input symbol, a column vector of prod(shape) entries; the matrix view of a
+    C-order numpy array of ``shape``: (n, 1) for 1-D, (r, c) for 2-D)."""
+    n = math.prod(shape)
+    sym = ca.SX.sym(name, n)
+    if len(shape) <= 1:
+        return sym, sym
+    if len(shape) != 2:
+        raise ValueError(f"sx_array '{name}': 1-D or 2-D shapes only, got {shape}")
+    r, c = shape
+    return sym, ca.reshape(sym, c, r).T
+
+
+def sx_flat(m: ca.SX) -> ca.SX:
+    """A matrix (r, c) as the column vector of its C-order entries."""
+    return ca.reshape(ca.SX(m).T, -1, 1)
+
+
+class CompiledFunction:
+    """``f`` (inputs / outputs: column vectors) compiled once into the problem cache and
+    called with numpy arrays of ``in_shapes``; returns arrays of ``out_shapes``."""
+
+    def __init__(self, f: ca.Function, in_shapes: Sequence[Shape],
+                 out_shapes: Sequence[Shape],
+                 cache_dir: str | os.PathLike[str] | None = None) -> None:
+        self.name = f.name()
+        self.in_shapes = [tuple(s) for s in in_shapes]
+        self.out_shapes = [tuple(s) for s in out_shapes]
+        for kind, shapes, n_fun, sizes in (
+                ("inputs", self.in_shapes, f.n_in(), [f.sparsity_in(i) for i in range(f.n_in())]),
+                ("outputs", self.out_shapes, f.n_out(),
+                 [f.sparsity_out(i) for i in range(f.n_out())])):
+            if len(shapes) != n_fun:
+                raise SolverError(f"function '{self.name}': {n_fun} {kind}, {len(shapes)} shapes")
+            for i, (shape, sp) in enumerate(zip(shapes, sizes, strict=True)):
+                if not sp.is_dense() or sp.size2() != 1 or sp.size1() != math.prod(shape):
+                    raise SolverError(
+                        f"function '{self.name}': {kind[:-1]} {i} is {sp.size1()} x {sp.size2()}"
+                        f"{'' if sp.is_dense() else ' (sparse)'}, expected a dense column of "
+                        f"{math.prod(shape)} for shape {shape}")
+        self.path = build_function(f, cache_dir)
+        try:
+            self._lib = ctypes.CDLL(str(self.path))
+            fn = getattr(self._lib, self.name)
+        except (OSError, AttributeError) as exc:
+            raise SolverError(f"function '{self.name}': cannot load {self.path}: {exc}") from None
+        fn.restype = ctypes.c_int
+        fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
+        self._fn = fn
+        # inputs are copied into buffers whose addresses the argument array holds; outputs
+        # are views of one fresh buffer per call
+        self._in = [np.empty(s) for s in self.in_shapes]
+        self._arg = (ctypes.c_void_p * max(1, f.n_in()))(*[b.ctypes.data for b in self._in])
+        self._res = (ctypes.c_void_p * max(1, f.n_out()))()
+        sizes = [math.prod(s) for s in self.out_shapes]
+        self._out_offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int).tolist()
+        self._out_size = self._out_offsets[-1]
+        self._iw = np.zeros(max(1, f.sz_iw()), dtype=np.intc)
+        self._w = np.zeros(max(1, f.sz_w()))
+        self._ptrs = (ctypes.addressof(self._arg), ctypes.addressof(self._res),
+                      self._iw.ctypes.data, self._w.ctypes.data)
+
+    def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
+        """Outputs (fresh arrays) for inputs of the declared shapes (converted to float64)."""
+        if len(inputs) != len(self._in):
+            raise SolverError(f"function '{self.name}': {len(self._in)} inputs expected, "
+                              f"got {len(inputs)}")
+        for i, (a, buf) in enumerate(zip(inputs, self._in, strict=True)):
+            if np.shape(a) != buf.shape:
+                raise SolverError(f"function '{self.name}': input {i} has shape "
+                                  f"{np.shape(a)}, expected {buf.shape}")
+            np.copyto(buf, a, casting="unsafe")
+        out = np.empty(max(1, self._out_size))
+        base, offs, res = out.ctypes.data, self._out_offsets, self._res
+        for i in range(len(self.out_shapes)):
+            res[i] = base + 8 * offs[i]
+        if self._fn(*self._ptrs, 0) != 0:
+            raise SolverError(f"function '{self.name}': evaluation failed")
+        return [out[offs[i]:offs[i + 1]].reshape(s) for i, s in enumerate(self.out_shapes)]

@@ -1,0 +1,57 @@
+"""A CasADi function compiled to C and called on numpy arrays: same values as CasADi's own
+evaluation, C-order shapes both ways, cached, and clear errors for bad calls."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from cfmpc.errors import SolverError
+from cfmpc.solver.compiled import CompiledFunction, sx_array, sx_flat
+
+
+def _toy():
+    a_sym, a = sx_array("a", (2, 3))
+    b_sym, b = sx_array("b", (3,))
+    out1 = ca.mtimes(a, b)  # (2, 1)
+    out2 = ca.sin(a).T * 2.0 + ca.repmat(b, 1, 2)  # (3, 2)
+    f = ca.Function("cfmpc_test_toy", [a_sym, b_sym], [sx_flat(out1), sx_flat(out2)])
+    return f, [(2, 3), (3,)], [(2,), (3, 2)]
+
+
+def test_compiled_equals_casadi_and_numpy(tmp_path, capfd):
+    f, ins, outs = _toy()
+    cf = CompiledFunction(f, ins, outs, tmp_path)
+    assert "compiled function 'cfmpc_test_toy'" in capfd.readouterr().err
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(2, 3)), rng.normal(size=3)
+    y1, y2 = cf(a, b)
+    assert y1.shape == (2,) and y2.shape == (3, 2)
+    np.testing.assert_allclose(y1, a @ b, rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(y2, 2.0 * np.sin(a).T + b[:, None], rtol=1e-14, atol=1e-14)
+    ref = f(a.ravel(), b)
+    np.testing.assert_array_equal(y1, np.asarray(ref[0]).ravel())
+    # Fortran-ordered, bool and int inputs are converted, fresh outputs every call
+    z1, _ = cf(np.asfortranarray(a), b.astype(int).astype(float))
+    assert z1 is not y1
+    np.testing.assert_allclose(z1, a @ b.astype(int), rtol=1e-14, atol=1e-14)
+    again = CompiledFunction(f, ins, outs, tmp_path)  # from the cache
+    assert again.path == cf.path and capfd.readouterr().err == ""
+
+
+def test_bad_calls_and_declarations_name_the_function(tmp_path):
+    f, ins, outs = _toy()
+    cf = CompiledFunction(f, ins, outs, tmp_path)
+    with pytest.raises(SolverError, match="cfmpc_test_toy.*input 1 has shape \\(4,\\)"):
+        cf(np.zeros((2, 3)), np.zeros(4))
+    with pytest.raises(SolverError, match="2 inputs expected, got 1"):
+        cf(np.zeros((2, 3)))
+    with pytest.raises(SolverError, match="output 1 is 6 x 1.*shape \\(2, 2\\)"):
+        CompiledFunction(f, ins, [(2,), (2, 2)], tmp_path)
+    x = ca.SX.sym("x", 2)
+    sparse_out = ca.SX(ca.Sparsity.triplet(2, 1, [0], [0]))
+    sparse_out[0] = x[0]
+    sparse = ca.Function("cfmpc_test_sparse", [x], [sparse_out])
+    with pytest.raises(SolverError, match="sparse"):
+        CompiledFunction(sparse, [(2,)], [(2,)], tmp_path)
