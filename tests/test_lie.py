@@ -15,7 +15,6 @@ from cfmpc.lie import (
     quat_matrix,
     quat_mul,
     rechart,
-    rechart_rotations,
     so3_exp,
     so3_log,
     yaw,
@@ -126,20 +125,6 @@ def test_integrate_and_difference_sizes_are_checked():
     R0 = quat_matrix(q0[3:7])
     dq = np.arange(18) * 0.1
     np.testing.assert_array_equal(integrate(q0, dq, R0), integrate(q0, dq))
-
-
-def test_rechart_rotations_is_the_rotation_part_of_rechart():
-    rng = np.random.default_rng(6)
-    for scale in (0.0, 1e-9, 1e-3, 1.0, 2.5):
-        q0 = np.concatenate([rng.normal(size=3), rng.normal(size=4), rng.normal(size=12)])
-        q0[3:7] /= np.linalg.norm(q0[3:7])
-        q1 = q0.copy()
-        q1[3:7] = rng.normal(size=4)
-        q1[3:7] /= np.linalg.norm(q1[3:7])
-        th = rng.normal(size=(12, 6))
-        th[:, 3:] *= scale
-        np.testing.assert_allclose(rechart_rotations(q0[3:7], q1[3:7], th[:, 3:]),
-                                   rechart(q0[:7], q1[:7], th)[:, 3:], atol=1e-10)
 
 
 def test_quat_from_rpy_against_pinocchio():

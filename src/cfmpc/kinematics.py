@@ -56,7 +56,7 @@ import numpy as np
 import pinocchio as pin
 
 from cfmpc.errors import ProblemError, RobotError
-from cfmpc.lie import difference, integrate
+from cfmpc.lie import SMALL_ANGLE, difference, integrate
 
 __all__ = [
     "BASE_QUANTITIES",
@@ -64,6 +64,10 @@ __all__ = [
     "SymbolicKinematics",
     "max_error_vs_pinocchio",
     "quat_matrix_sx",
+    "quat_mul_sx",
+    "quat_exp_sx",
+    "quat_log_sx",
+    "quat_from_rpy_sx",
 ]
 
 #: Quantities of the whole robot: name -> (needs v, shape).
@@ -126,6 +130,45 @@ def _sx_quat_matrix(x: SX, y: SX, z: SX, w: SX) -> SX:
         ca.horzcat(2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)),
         ca.horzcat(2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)),
     )
+
+
+def quat_mul_sx(a: SX, b: SX) -> SX:
+    """Hamilton product a b (4x1 SX) of quaternions [x, y, z, w] (cfmpc.lie.quat_mul)."""
+    x1, y1, z1, w1 = ca.vertsplit(a)
+    x2, y2, z2, w2 = ca.vertsplit(b)
+    return ca.vertcat((w1 * x2 + w2 * x1) + (y1 * z2 - z1 * y2),
+                      (w1 * y2 + w2 * y1) + (z1 * x2 - x1 * z2),
+                      (w1 * z2 + w2 * z1) + (x1 * y2 - y1 * x2),
+                      w1 * w2 - (x1 * x2 + y1 * y2 + z1 * z2))
+
+
+def quat_exp_sx(w: SX) -> SX:
+    """Unit quaternion [x, y, z, w] (4x1 SX) of Exp(w), w a rotation vector (rad)
+    (cfmpc.lie.quat_exp)."""
+    sinc, cos = _sx_half_angle(w)
+    return ca.vertcat(0.5 * sinc * w, cos)
+
+
+def quat_log_sx(q: SX) -> SX:
+    """Rotation vector (3x1 SX, rad, angle in [0, pi]) of a unit quaternion [x, y, z, w]
+    (cfmpc.lie.quat_log; not for derivatives at the identity)."""
+    v, w = q[0:3], q[3]
+    n = ca.norm_2(v)
+    aw = ca.fabs(w)
+    small = n < SMALL_ANGLE
+    f = ca.if_else(small, 2.0 / ca.if_else(aw > 0.0, aw, 1.0),
+                   2.0 * ca.atan2(n, aw) / ca.if_else(small, 1.0, n))
+    return ca.copysign(f, w) * v
+
+
+def quat_from_rpy_sx(roll: SX, pitch: SX, yaw: SX) -> SX:
+    """Unit quaternion [x, y, z, w] (4x1 SX) of Rz(yaw) Ry(pitch) Rx(roll) (rad)
+    (cfmpc.lie.quat_from_rpy)."""
+    cx, sx = ca.cos(0.5 * roll), ca.sin(0.5 * roll)
+    cy, sy = ca.cos(0.5 * pitch), ca.sin(0.5 * pitch)
+    cz, sz = ca.cos(0.5 * yaw), ca.sin(0.5 * yaw)
+    return ca.vertcat(cz * cy * sx - sz * sy * cx, cz * sy * cx + sz * cy * sx,
+                      sz * cy * cx - cz * sy * sx, cz * cy * cx + sz * sy * sx)
 
 
 def _sx_half_angle(w: SX) -> tuple[SX, SX]:

@@ -33,7 +33,6 @@ __all__ = [
     "integrate",
     "difference",
     "rechart",
-    "rechart_rotations",
     "SMALL_ANGLE",
 ]
 
@@ -258,7 +257,7 @@ def rechart(q0_old: np.ndarray, q0_new: np.ndarray, dq: np.ndarray) -> np.ndarra
 
     Each row describes the configuration q0_old (+) dq[k]; the result describes the same
     configuration as q0_new (+) result[k]. The matrix-based reference of the controller's
-    fast path (:func:`rechart_rotations` for the rotations).
+    compiled warm start (cfmpc.controller.guess).
     """
     dq = np.atleast_2d(np.asarray(dq, dtype=float))
     R_old = quat_matrix(q0_old[3:7])
@@ -271,12 +270,3 @@ def rechart(q0_old: np.ndarray, q0_new: np.ndarray, dq: np.ndarray) -> np.ndarra
     if dq.shape[1] > 6:
         out[:, 6:] = dq[:, 6:] + (q0_old[7:] - q0_new[7:])
     return out
-
-
-def rechart_rotations(quat_old: np.ndarray, quat_new: np.ndarray, theta: np.ndarray
-                      ) -> np.ndarray:
-    """log(R_new^T R_old Exp(theta_k)) (K, 3) for rotation vectors theta (K, 3) (rad) and
-    quaternions [x, y, z, w]: the rotation part of :func:`rechart` in quaternion algebra."""
-    conj_new = np.asarray(quat_new, dtype=float) * np.array([-1.0, -1.0, -1.0, 1.0])
-    r = quat_mul(conj_new, quat_old)
-    return quat_log(quat_exp(theta) @ _left(r / np.linalg.norm(r)).T)

@@ -28,16 +28,18 @@ import time
 import numpy as np
 
 from cfmpc.config import Config
+from cfmpc.controller.guess import rechart_function
 from cfmpc.controller.params import Linearization
 from cfmpc.controller.references import References
 from cfmpc.controller.writer import TermWriter
 from cfmpc.errors import SolverError
 from cfmpc.interfaces import TickResult
 from cfmpc.kinematics import SymbolicKinematics
-from cfmpc.lie import integrate, quat_matrix, rechart_rotations
+from cfmpc.lie import integrate, quat_matrix
 from cfmpc.ocp.cascade import build_models, build_problem
 from cfmpc.robot import Robot
 from cfmpc.solver import Solver
+from cfmpc.solver.compiled import CompiledFunction
 from cfmpc.solver.solver import ITER_COLUMNS, Timing
 
 __all__ = ["Controller", "make_controller"]
@@ -85,16 +87,15 @@ class Controller:
         self.rate_hz = cfg.controller.rate_hz
         self.n_wb, self.n_srb = self.models.n_wb, self.models.n_srb
         self._sole_body = self.kin.function(["sole_position_body"], name="sole_body")
-        nv, nj = robot.nv, robot.nj
+        nv = robot.nv
         # where each stage's base position / rotation and joint coordinates sit in the
         # concatenated x (WB layout: [dq_base, dq_joints, v]; SRB: [dq_base, v_base, p_l, p_r])
         offs = np.cumsum([0] + [st.nx for st in self.problem.stages])
-        self._x_split = offs[1:-1]
-        self._x_pos = np.array([o + np.arange(3) for o in offs[:-1]])
-        self._x_rot = self._x_pos + 3
-        self._x_joints = np.array([o + 6 + np.arange(nj) for o, st in
-                                   zip(offs[:-1], self.problem.stages, strict=False)
-                                   if st.nx == 2 * nv]).reshape(-1, nj)
+        joints = [int(o) + 6 for o, st in zip(offs[:-1], self.problem.stages, strict=False)
+                  if st.nx == 2 * nv]
+        self._rechart = CompiledFunction(
+            *rechart_function(int(offs[-1]), robot.nq, [int(o) for o in offs[:-1]], joints),
+            cache_dir)
         self._x0 = np.zeros(2 * nv)
         n_wb, n_srb = self.n_wb, self.n_srb
         nx_wb, nu_wb = self.models.wb.nx, self.models.wb.nu
@@ -138,17 +139,11 @@ class Controller:
             a[:-1] += f * (a[1:] - a[:-1])
         return x, u
 
-    def _recharted_guess(self, x: np.ndarray, q: np.ndarray, R_new: np.ndarray) -> np.ndarray:
-        """States x of the previous plan (concatenated, modified in place) re-expressed around
-        q (rotation R_new; cfmpc.lie.rechart, batched over the stages)."""
+    def _recharted_guess(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """States x of the previous plan (concatenated) re-expressed around q
+        (:mod:`cfmpc.controller.guess`, compiled)."""
         assert self._plan is not None
-        _, q_old, _, _ = self._plan
-        R_old = self._plan_R
-        pos, rot = self._x_pos, self._x_rot
-        x[pos] = (x[pos] @ R_old.T + (q_old[:3] - q[:3])) @ R_new
-        x[rot] = rechart_rotations(q_old[3:7], q[3:7], x[rot])
-        x[self._x_joints] += q_old[7:] - q[7:]
-        return x
+        return self._rechart(x, self._plan[1], q)[0]
 
     def _update_delay(self, step_s: float) -> None:
         """Realtime mode: the expected delay of the next torque, the running mean of the step
@@ -210,7 +205,6 @@ class Controller:
         solver's duals reset."""
         self._plan: tuple[float, np.ndarray, list[np.ndarray], list[np.ndarray]] | None = None
         self._plan_x = self._plan_u = np.zeros(0)
-        self._plan_R = np.eye(3)
         self._step_ema: float | None = None
         self._delay = 0.0
         self.failures = self.fallbacks = 0
@@ -246,7 +240,7 @@ class Controller:
         else:
             # the solver's iterate u is the last solution's (sent again after a failed solve)
             x_guess, u_guess = self._time_shifted(t)
-            self.solver.set_iterate(self._recharted_guess(x_guess, q, tick.R0), u_guess)
+            self.solver.set_iterate(self._recharted_guess(x_guess, q), u_guess)
         t_prep = time.perf_counter()
         try:
             res = self.solver.solve()
@@ -259,7 +253,7 @@ class Controller:
         fallback = None
         if ok:
             tau = res.u[0][: self.robot.nj].copy()
-            self._plan_x, self._plan_u, self._plan_R = res.x_flat, res.u_flat, tick.R0
+            self._plan_x, self._plan_u = res.x_flat, res.u_flat
             self._plan = (t, q.copy(), res.x, res.u)
             self.failures = 0
         else:

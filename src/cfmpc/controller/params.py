@@ -19,6 +19,15 @@ SIDES = ("left", "right")
 _LOCAL = pin.ReferenceFrame.LOCAL
 
 
+def _inv3(a: np.ndarray) -> np.ndarray:
+    """Inverse of a 3 x 3 matrix (adjugate / determinant)."""
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = a.tolist()
+    adj = np.array([[b1 * c2 - b2 * c1, a2 * c1 - a1 * c2, a1 * b2 - a2 * b1],
+                    [b2 * c0 - b0 * c2, a0 * c2 - a2 * c0, a2 * b0 - a0 * b2],
+                    [b0 * c1 - b1 * c0, a1 * c0 - a0 * c1, a0 * b1 - a1 * b0]])
+    return adj / (a0 * adj[0, 0] + a1 * adj[1, 0] + a2 * adj[2, 0])
+
+
 class Linearization:
     """Computes the stage parameters of a tick; keeps the sole Jacobians (``jc``) and the
     sole rotations (``sole_rot``, world from sole) at q0 of the last :meth:`update`."""
@@ -28,7 +37,6 @@ class Linearization:
         self._model = robot.pin_model
         self._data = self._model.createData()
         self._ids = [robot.sole_frame_ids[s] for s in SIDES]
-        self._lower = np.tril(np.ones((robot.nv, robot.nv), dtype=bool), -1)
         self._rhs = np.zeros((robot.nv, robot.B.shape[1] + 12 + 1))
         self._rhs[:, : robot.B.shape[1]] = robot.B
         self.jc: list[np.ndarray] = []
@@ -39,9 +47,7 @@ class Linearization:
                ) -> tuple[np.ndarray, np.ndarray | None]:
         """(p of the WB / transition nodes, p of the SRB / terminal nodes or None)."""
         model, data, r = self._model, self._data, self.robot
-        pin.crba(model, data, q0)
-        M = data.M  # crba fills the upper triangle
-        M[self._lower] = M.T[self._lower]
+        pin.crba(model, data, q0)  # fills M's upper triangle, which the Cholesky reads
         n = pin.nonLinearEffects(model, data, q0, v0)
         pin.computeJointJacobians(model, data, q0)
         jl, jr = (pin.getFrameJacobian(model, data, fid, _LOCAL) for fid in self._ids)
@@ -53,14 +59,24 @@ class Linearization:
         rhs[:, nu:nu + 6] = jl.T
         rhs[:, nu + 6:nu + 12] = jr.T
         rhs[:, -1] = n + r.damping * v0
-        sol = np.linalg.solve(M, rhs)
-        wb = np.concatenate([q0, sol[:, :-1].ravel(order="F"), -sol[:, -1],
-                             jl.ravel(order="F"), jr.ravel(order="F")])
+        pin.cholesky.decompose(model, data)
+        sol = pin.cholesky.computeMinv(model, data) @ rhs
+        nq, na = q0.size, sol.shape[0] * (sol.shape[1] - 1)
+        wb = np.empty(nq + na + sol.shape[0] + 2 * jl.size)
+        wb[:nq] = q0
+        wb[nq:nq + na] = sol[:, :-1].ravel(order="F")
+        wb[nq + na:nq + na + sol.shape[0]] = -sol[:, -1]
+        wb[nq + na + sol.shape[0]:] = np.concatenate([jl.ravel(order="F"),
+                                                      jr.ravel(order="F")])
         if not srb:
             return wb, None
         y = data.Ycrb[1]  # composite inertia of the free-flyer subtree, base frame
-        inv = np.linalg.inv(y.inertia)
-        return wb, np.concatenate([q0, [y.mass], inv.ravel(order="F"), y.lever])
+        out = np.empty(nq + 1 + 9 + 3)
+        out[:nq] = q0
+        out[nq] = y.mass
+        out[nq + 1:nq + 10] = _inv3(y.inertia).ravel(order="F")
+        out[nq + 10:] = y.lever
+        return wb, out
 
     def wb_params(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
         """p of the WB and transition nodes; keeps the sole Jacobians in ``jc``."""
@@ -69,7 +85,7 @@ class Linearization:
     def srb_params(self, q0: np.ndarray) -> np.ndarray:
         """p of the SRB and terminal nodes: q0, mass (kg), I(q0)^-1, p_c(q0) (m)."""
         t = self.robot.srb_terms(q0, self._ws)
-        inv = np.linalg.inv(t.inertia_com_base)
+        inv = _inv3(t.inertia_com_base)
         return np.concatenate([q0, [t.mass], inv.ravel(order="F"), t.com_base])
 
     def wb_acceleration(self, q0: np.ndarray, v0: np.ndarray, tau: np.ndarray,

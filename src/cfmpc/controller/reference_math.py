@@ -14,8 +14,13 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from cfmpc.kinematics import SymbolicKinematics, quat_matrix_sx
-from cfmpc.lie import SMALL_ANGLE
+from cfmpc.kinematics import (
+    SymbolicKinematics,
+    quat_from_rpy_sx,
+    quat_log_sx,
+    quat_matrix_sx,
+    quat_mul_sx,
+)
 from cfmpc.solver.compiled import sx_array, sx_flat
 
 __all__ = ["ReferenceConstants", "TICK_INPUTS", "TICK_OUTPUTS", "tick_function",
@@ -93,34 +98,6 @@ def _atan2_tilt(R) -> tuple[ca.SX, ca.SX]:
             ca.atan2(-R[2, 0], ca.sqrt(R[2, 1] ** 2 + R[2, 2] ** 2)))
 
 
-def _quat_from_rpy(roll, pitch, yaw) -> list[ca.SX]:
-    """[x, y, z, w] of Rz(yaw) Ry(pitch) Rx(roll) (as cfmpc.lie.quat_from_rpy)."""
-    cx, sx = ca.cos(0.5 * roll), ca.sin(0.5 * roll)
-    cy, sy = ca.cos(0.5 * pitch), ca.sin(0.5 * pitch)
-    cz, sz = ca.cos(0.5 * yaw), ca.sin(0.5 * yaw)
-    return [cz * cy * sx - sz * sy * cx, cz * sy * cx + sz * cy * sx,
-            sz * cy * cx - cz * sy * sx, cz * cy * cx + sz * sy * sx]
-
-
-def _quat_mul(a, b) -> list[ca.SX]:
-    """Hamilton product a b of [x, y, z, w] lists (as cfmpc.lie.quat_mul)."""
-    x1, y1, z1, w1 = a
-    x2, y2, z2, w2 = b
-    return [(w1 * x2 + w2 * x1) + (y1 * z2 - z1 * y2), (w1 * y2 + w2 * y1) + (z1 * x2 - x1 * z2),
-            (w1 * z2 + w2 * z1) + (x1 * y2 - y1 * x2), w1 * w2 - (x1 * x2 + y1 * y2 + z1 * z2)]
-
-
-def _quat_log(q) -> ca.SX:
-    """Rotation vector (rad, angle in [0, pi]) of a unit [x, y, z, w] (as cfmpc.lie.quat_log)."""
-    v, w = ca.vertcat(*q[:3]), q[3]
-    n = ca.norm_2(v)
-    aw = ca.fabs(w)
-    small = n < SMALL_ANGLE
-    f = ca.if_else(small, 2.0 / ca.if_else(aw > 0.0, aw, 1.0),
-                   2.0 * ca.atan2(n, aw) / ca.if_else(small, 1.0, n))
-    return ca.copysign(f, w) * v
-
-
 def tick_function(kin: SymbolicKinematics, c: ReferenceConstants
                   ) -> tuple[ca.Function, list[tuple[int, ...]], list[tuple[int, ...]]]:
     """(the function, its input shapes, its output shapes) of the tick references."""
@@ -166,16 +143,14 @@ def tick_function(kin: SymbolicKinematics, c: ReferenceConstants
     cy, sy = ca.cos(yaw0), ca.sin(yaw0)
     bxy, bv = m["base_xy"], m["base_vel"]
     z_err = q0[2] - m["base_height"]
-    conj0 = [-q0[3], -q0[4], -q0[5], q0[6]]
-    nq0 = ca.norm_2(q0[3:7])
-    conj0 = [a / nq0 for a in conj0]
+    conj0 = ca.vertcat(-q0[3:6], q0[6]) / ca.norm_2(q0[3:7])
     pose = ca.SX.zeros(n1, 6)
     pose[:, 0] = bxy[:, 0] * cy - bxy[:, 1] * sy
     pose[:, 1] = bxy[:, 0] * sy + bxy[:, 1] * cy
     pose[:, 2] = z_err * (decay - 1.0)
     for k in range(n1):
-        q_ref = _quat_from_rpy(roll0 * decay[k], pitch0 * decay[k], yaw0 + m["base_yaw"][k])
-        pose[k, 3:6] = _quat_log(_quat_mul(conj0, q_ref)).T
+        q_ref = quat_from_rpy_sx(roll0 * decay[k], pitch0 * decay[k], yaw0 + m["base_yaw"][k])
+        pose[k, 3:6] = quat_log_sx(quat_mul_sx(conj0, q_ref)).T
     ox, oy = m["velocity_offset"][0], m["velocity_offset"][1]
     lin_w = ca.horzcat((bv[:, 0] + ox) * cy - (bv[:, 1] + oy) * sy,
                        (bv[:, 0] + ox) * sy + (bv[:, 1] + oy) * cy,

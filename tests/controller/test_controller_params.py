@@ -1,0 +1,36 @@
+"""Per-tick stage parameters: one Pinocchio pass gives the same terms as the robot's own
+(independent) whole-body and SRB term functions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from cfmpc.controller import Linearization
+
+
+def test_update_matches_the_robots_terms(heron):
+    robot = heron
+    lin = Linearization(robot)
+    rng = np.random.default_rng(11)
+    nq, nv = robot.nq, robot.nv
+    for _ in range(3):
+        q = robot.q_stand.copy()
+        q[7:] += rng.uniform(-0.3, 0.3, robot.nj)
+        q[3:7] = pin.Quaternion(pin.exp3(rng.uniform(-0.4, 0.4, 3))).coeffs()
+        v = rng.normal(size=nv)
+        wb, srb = lin.update(q, v)
+        t = robot.whole_body_terms(q, v)
+        jl, jr = t.J_contact["left"], t.J_contact["right"]
+        A = np.linalg.solve(t.M, np.hstack([t.B, jl.T, jr.T]))
+        a0 = -np.linalg.solve(t.M, t.n + robot.damping * v)
+        na = A.size
+        np.testing.assert_array_equal(wb[:nq], q)
+        np.testing.assert_allclose(wb[nq:nq + na], A.ravel(order="F"), atol=1e-9)
+        np.testing.assert_allclose(wb[nq + na:nq + na + nv], a0, atol=1e-8)
+        np.testing.assert_allclose(wb[nq + na + nv:], np.concatenate(
+            [jl.ravel(order="F"), jr.ravel(order="F")]), atol=1e-12)
+        np.testing.assert_allclose(srb, lin.srb_params(q), rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(srb[nq + 1:nq + 10].reshape(3, 3, order="F"),
+                                   np.linalg.inv(robot.srb_terms(q).inertia_com_base),
+                                   rtol=1e-10)
