@@ -303,3 +303,16 @@ def test_qp_warm_start_policy_after_creation_and_dual_reset(toy, cache_dir):
             s.data.set_x0(X0 * 0.9)
             ws = _qp_warm_starts(s.solve())
             assert ws[0] == first and np.all(ws[1:] == 2), (change, ws)
+
+
+def test_adaptive_lm_term_is_scaled_by_the_cost_of_the_iterate(toy, cache_dir):
+    """lm_0 = obj_scalar * cost(iterate) * mu_0: a one-iteration solve started where the
+    previous one ended uses the cost that solve reported for its end point."""
+    opts = SolverOptions(**{**TIGHT, "max_iter": 1})
+    with make(toy, opts, cache_dir) as s:
+        first = s.solve()
+        second = s.solve()
+    lm0 = second.iterations[0, ITER_COLUMNS.index("lm")]
+    assert first.cost > 0
+    assert lm0 == pytest.approx(opts.adaptive_lm_obj_scalar * opts.adaptive_lm_mu0 * first.cost,
+                                rel=1e-12)

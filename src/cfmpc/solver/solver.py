@@ -162,6 +162,7 @@ class Solver:
         self.data: ProblemData = problem.default_data()
         self._tab = _native.tables()
         self._F = self._tab["fields"]
+        self._send_cache: dict[str, tuple[np.ndarray, int, int]] = {}
         self._handle: int | None = None
         self._create()
         self._finalizer = weakref.finalize(self, _destroy, self._lib, self._handle)
@@ -419,8 +420,16 @@ class Solver:
 
     # ------------------------------------------------------------------ solve
     def _send(self, field: str, arr: np.ndarray) -> None:
-        arr = np.ascontiguousarray(arr, dtype=float)
-        rc = self._lib.cfmpc_set(self._h(), self._F[field], arr.ctypes.data, arr.size)
+        # the data's flat buffers are sent every tick: their addresses are kept (with the
+        # array, so that the address stays valid)
+        cached = self._send_cache.get(field)
+        if cached is not None and cached[0] is arr:
+            ptr, n = cached[1], cached[2]
+        else:
+            arr = np.ascontiguousarray(arr, dtype=float)
+            ptr, n = arr.ctypes.data, arr.size
+            self._send_cache[field] = (arr, ptr, n)
+        rc = self._lib.cfmpc_set(self._h(), self._F[field], ptr, n)
         if rc != 0:
             raise SolverError(f"problem '{self.problem.name}': setting '{field}' failed ({rc})")
 
