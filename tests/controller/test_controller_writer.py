@@ -79,3 +79,28 @@ def test_stance_feet_hold_the_surface_of_node_one(parts):
                                    [vals["foot_roll_right"], vals["foot_pitch_right"]],
                                    atol=1e-12)
     assert np.isinf(lh[0, fh]) and np.isinf(uh[0, fh])  # node 0: free
+
+
+def test_columns_no_term_writes_keep_the_model_defaults(parts):
+    """The compiled writer outputs whole arrays: every column without a writer (e.g. the
+    torque limits, the cone rows, the foot roll / pitch reference) stays at the default data;
+    the written columns change with the tick."""
+    robot, m, prob = parts.robot, parts.models, parts.problem
+    default = prob.default_data()
+    for t in (0.05, 0.25):
+        _, data = parts.tick(t, robot.q_stand, np.zeros(robot.nv))
+        u = m.wb.kind_layout("box_u")
+        for f in ("lbu", "ubu"):
+            np.testing.assert_array_equal(_rows(data, "wb", f, u, "torque_limits"),
+                                          _rows(default, "wb", f, u, "torque_limits"))
+        g = m.wb.g_layout
+        np.testing.assert_array_equal(_rows(data, "wb", "lg", g, "cone"),
+                                      _rows(default, "wb", "lg", g, "cone"))
+        y = m.wb.y_layout
+        for block in ("foot_roll_pitch", "foot_yaw", "torque"):
+            np.testing.assert_array_equal(data.arrays["wb"]["yref"][:, y.slice(block)],
+                                          default.arrays["wb"]["yref"][:, y.slice(block)])
+            np.testing.assert_array_equal(data.arrays["wb"]["w"][:, y.slice(block)],
+                                          default.arrays["wb"]["w"][:, y.slice(block)])
+        # a written column: the base velocity reference is the command, not the default 0
+        assert np.any(data.arrays["wb"]["yref"][:, y.slice("base_vel")] != 0.0)

@@ -55,3 +55,20 @@ def test_bad_calls_and_declarations_name_the_function(tmp_path):
     sparse = ca.Function("cfmpc_test_sparse", [x], [sparse_out])
     with pytest.raises(SolverError, match="sparse"):
         CompiledFunction(sparse, [(2,)], [(2,)], tmp_path)
+
+
+def test_call_into_writes_the_given_arrays(tmp_path):
+    f, ins, outs = _toy()
+    cf = CompiledFunction(f, ins, outs, tmp_path)
+    a, b = np.arange(6.0).reshape(2, 3), np.array([1.0, -1.0, 0.5])
+    y1, y2 = np.zeros(2), np.zeros((3, 2))
+    cf.call_into([a, b], [y1, y2])
+    ref1, ref2 = cf(a, b)
+    np.testing.assert_array_equal(y1, ref1)
+    np.testing.assert_array_equal(y2, ref2)
+    cf.call_into([2 * a, b], [y1, y2])  # the same arrays again (kept addresses)
+    np.testing.assert_array_equal(y1, cf(2 * a, b)[0])
+    with pytest.raises(SolverError, match="output 1 must be a C-contiguous float64"):
+        cf.call_into([a, b], [y1, np.zeros((3, 2), order="F")])
+    with pytest.raises(SolverError, match="2 outputs expected"):
+        cf.call_into([a, b], [y1])

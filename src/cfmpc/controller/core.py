@@ -81,7 +81,7 @@ class Controller:
                                      self.models.geometry.fz_max, nominal, kin=self.kin,
                                      cache_dir=cache_dir)
         self.linearization = Linearization(robot)
-        self.writer = TermWriter(self.problem, self.models)
+        self.writer = TermWriter(self.problem, self.models, cache_dir=cache_dir)
         self.solver = Solver(self.problem, cfg.solver, cache_dir=cache_dir)
         self.data = self.solver.data
         self.rate_hz = cfg.controller.rate_hz

@@ -83,7 +83,7 @@ def _shapes(c: ReferenceConstants) -> dict[str, tuple[int, ...]]:
             "swing_phase": (n1, 2), "foot_height": (n1, 2), "foot_vz": (n1, 2),
             "time_to_touchdown": (n1, 2), "base_vel": (n1, 6), "base_height": (n1,),
             "base_xy": (n1, 2), "base_yaw": (n1,), "velocity_offset": (2,),
-            "R0": (3, 3), "pose": (n1, 6), "vel_ref": (n1, 6), "held_vals": (n1, 2, 3),
+            "R0": (3, 3), "pose": (n1, 6), "vel_ref": (n1, 6), "held_vals": (n1, 6),
             "foot_height_ref": (n1, 2), "joint_pos_ref": (nj,), "joint_vel_ref": (rows, nj),
             "foot_vel_ref": (rows, 6), "foot_pos_ref": (n1, 4)}
 

@@ -48,7 +48,7 @@ class Tick:
 
     t (s), q0, v0 (Pinocchio state), R0; gait: the sampled GaitReference; contact, approach
     (n+1, 2) bool; pose, vel_ref (n+1, 6): base pose residual and base-frame velocity
-    references; foot_height_ref (n+1, 2) (m); held_vals (n+1, 2, 3): held support height,
+    references; foot_height_ref (n+1, 2) (m); held_vals (n+1, 6): held support height,
     roll, pitch of each foot (0 where not held); joint_pos_ref (nj,); joint_vel_ref (n_wb+1,
     nj); foot_vel_ref (n_wb+1, 6) world sole velocities (m/s); foot_pos_ref (n+1, 4): SRB foot
     xy references in the base frame (SRB rows); h_max (m), fz_max (N).

@@ -1,27 +1,41 @@
-"""Writes a tick into the solver data, term by term, with whole-phase array assignments.
+"""Writes a tick into the solver data: every term's writer compiled into one function.
 
 Each phase of the cascade (``wb``, ``transition``, ``srb``, ``terminal``) is a block of gait
-rows; for every term its model was built from, the writer puts the term's reference, per-node
-weights and per-tick bounds (:mod:`cfmpc.ocp.terms`) into that phase's arrays. State-only
-constraints are inactive at the first node, whose state x0 fixes.
+rows; for every term its model was built from, the term's reference, per-node weight and
+per-tick bound writers (:mod:`cfmpc.ocp.terms`, CasADi expressions of the tick's fields,
+:data:`~cfmpc.ocp.terms.base.TICK_FIELDS`) fill their columns of that phase's arrays. The
+function outputs whole arrays (the model's defaults in the columns no term writes), straight
+into the data's buffers: one C call per tick. State-only constraints are inactive at the first
+node, whose state x0 fixes.
 """
 
 from __future__ import annotations
 
+import os
+from types import SimpleNamespace
+
+import casadi as ca
 import numpy as np
 
 from cfmpc.ocp.cascade import CascadeModels
 from cfmpc.ocp.data import ProblemData
 from cfmpc.ocp.model import KIND_FIELDS
 from cfmpc.ocp.problem import Problem
+from cfmpc.ocp.terms.base import TICK_FIELDS
+from cfmpc.solver.compiled import CompiledFunction, sx_array, sx_flat
 
 __all__ = ["TermWriter"]
 
 
-class TermWriter:
-    """Prepared per phase: gait rows, the model's columns of every term, the terms' writers."""
+def _rows_of(default: np.ndarray, n: int) -> ca.SX:
+    return ca.SX(ca.repmat(ca.DM(np.asarray(default, float).reshape(1, -1)), n, 1))
 
-    def __init__(self, problem: Problem, models: CascadeModels) -> None:
+
+class TermWriter:
+    """The compiled writer of one problem: per phase, the arrays its terms write."""
+
+    def __init__(self, problem: Problem, models: CascadeModels, *,
+                 cache_dir: str | os.PathLike[str] | None = None) -> None:
         self.problem = problem
         n_wb, n_srb = models.n_wb, models.n_srb
         rows = {"wb": slice(0, n_wb), "transition": slice(n_wb, n_wb + 1)}
@@ -30,26 +44,56 @@ class TermWriter:
             rows.update(srb=slice(n_wb, n_wb + n_srb), terminal=slice(n_wb + n_srb,
                                                                        n_wb + n_srb + 1))
             phase_of.update(srb="srb", terminal="srb")
-        self._plan = []
+        dq_joints = models.wb.x_layout.slice("dq_joints")
+        dims = {"n1": n_wb + n_srb + 1, "rows_wb": n_wb + 1,
+                "nj": dq_joints.stop - dq_joints.start, "2": 2, "4": 4, "6": 6}
+        syms, in_shapes, tick = [], [], SimpleNamespace()
+        for name, keys in TICK_FIELDS.items():
+            shape = tuple(dims[k] for k in keys)
+            sym, mat = sx_array(name, shape)
+            syms.append(sym)
+            in_shapes.append(shape)
+            setattr(tick, name, mat)
+        self._inputs = tuple(TICK_FIELDS)
+        self._outputs: list[tuple[str, str]] = []
+        exprs, out_shapes = [], []
+        self._p_groups: list[tuple[str, bool]] = []
         for group in problem.group_names:
-            _, _, model = problem.group(group)
+            _, n, model = problem.group(group)
+            self._p_groups.append((group, model.name in ("wb", "transition")))
             costs, cons = models.terms[model.name]
             weights = models.weights[phase_of[model.name]]
-            refs, node_w, bounds = [], [], []
+            r = rows[model.name]
+            full: dict[str, ca.SX] = {}
             for spec in costs:
                 cols = model.y_layout.slice(spec.name)
                 if spec.reference is not None:
-                    refs.append((cols, spec.reference))
+                    full.setdefault("yref", _rows_of(model.default_yref(), n))
+                    full["yref"][:, cols] = spec.reference(tick, r)
                 if spec.node_weight is not None:
+                    full.setdefault("w", _rows_of(np.diag(model.default_weight()), n))
                     keys = {w.key: weights.get(w.key) for w in spec.weights}
-                    node_w.append((cols, spec.node_weight, keys))
+                    full["w"][:, cols] = spec.node_weight(tick, r, keys)
             for spec in cons:
+                if spec.bounds_writer is None:
+                    continue
                 block = model.constraint(spec.name)
-                f_lo, f_up = KIND_FIELDS[block.kind]
                 cols = model.kind_layout(block.kind).slice(spec.name)
-                if spec.bounds_writer is not None:
-                    bounds.append((f_lo, f_up, cols, spec.bounds_writer))
-            self._plan.append((group, rows[model.name], refs, node_w, bounds))
+                lo, up = spec.bounds_writer(tick, r)
+                for f, default, value in zip(KIND_FIELDS[block.kind],
+                                             model.default_bounds(block.kind), (lo, up),
+                                             strict=True):
+                    full.setdefault(f, _rows_of(default, n))
+                    full[f][:, cols] = value
+            for f, expr in full.items():
+                self._outputs.append((group, f))
+                exprs.append(sx_flat(expr))
+                out_shapes.append(expr.shape)
+        fn = ca.Function(f"cfmpc_write_{problem.name}", syms, exprs,
+                         list(self._inputs), [f"{g}_{f}" for g, f in self._outputs],
+                         {"cse": True})
+        self._fn = CompiledFunction(fn, in_shapes, out_shapes, cache_dir)
+        self._touched = tuple(sorted({"p", *(f for _, f in self._outputs)}))
         # state-only constraint rows of the first node: inactive (x0 fixes the state)
         first = problem.stages[0].model
         self._first_group = problem.stages[0].group
@@ -60,25 +104,20 @@ class TermWriter:
                    if c.name in {s.name for s in models.terms[first.name][1] if not s.inputs}]
             if idx:
                 self._first_inactive.append((*KIND_FIELDS[kind], np.concatenate(idx)))
+        self._touched = tuple(sorted({*self._touched,
+                                      *(f for lo_up in self._first_inactive for f in lo_up[:2])}))
 
     def write(self, data: ProblemData, tick, wb_params: np.ndarray,
               srb_params: np.ndarray | None) -> None:
-        """References, weights, bounds and parameters of every phase for ``tick``."""
+        """References, weights, bounds and parameters of every phase for ``tick`` (an object
+        with the fields of TICK_FIELDS as arrays, e.g. a controller Tick)."""
         arrays = data.arrays
-        for group, rows, refs, node_w, bounds in self._plan:
-            a = arrays[group]
-            a["p"][:] = wb_params if group in ("wb", "transition") else srb_params
-            y, w = a["yref"], a["w"]
-            for cols, fn in refs:
-                y[:, cols] = fn(tick, rows)
-            for cols, fn, keys in node_w:
-                w[:, cols] = fn(tick, rows, keys)
-            for f_lo, f_up, cols, fn in bounds:
-                lo, up = fn(tick, rows)
-                a[f_lo][:, cols] = lo
-                a[f_up][:, cols] = up
+        self._fn.call_into([getattr(tick, name) for name in self._inputs],
+                           [arrays[g][f] for g, f in self._outputs])
+        for group, is_wb in self._p_groups:
+            arrays[group]["p"][:] = wb_params if is_wb else srb_params
         a0 = arrays[self._first_group]
         for f_lo, f_up, idx in self._first_inactive:
             a0[f_lo][0, idx] = -np.inf
             a0[f_up][0, idx] = np.inf
-        data.touch("p", "yref", "w", "lbu", "ubu", "lbx", "ubx", "lg", "ug", "lh", "uh")
+        data.touch(*self._touched)

@@ -81,13 +81,13 @@ class CompiledFunction:
         sizes = [math.prod(s) for s in self.out_shapes]
         self._out_offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int).tolist()
         self._out_size = self._out_offsets[-1]
+        self._out_cache: list[tuple[np.ndarray, int] | None] = [None] * len(self.out_shapes)
         self._iw = np.zeros(max(1, f.sz_iw()), dtype=np.intc)
         self._w = np.zeros(max(1, f.sz_w()))
         self._ptrs = (ctypes.addressof(self._arg), ctypes.addressof(self._res),
                       self._iw.ctypes.data, self._w.ctypes.data)
 
-    def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
-        """Outputs (fresh arrays) for inputs of the declared shapes (converted to float64)."""
+    def _load_inputs(self, inputs: Sequence[np.ndarray]) -> None:
         if len(inputs) != len(self._in):
             raise SolverError(f"function '{self.name}': {len(self._in)} inputs expected, "
                               f"got {len(inputs)}")
@@ -96,10 +96,37 @@ class CompiledFunction:
                 raise SolverError(f"function '{self.name}': input {i} has shape "
                                   f"{np.shape(a)}, expected {buf.shape}")
             np.copyto(buf, a, casting="unsafe")
+
+    def _run(self) -> None:
+        if self._fn(*self._ptrs, 0) != 0:
+            raise SolverError(f"function '{self.name}': evaluation failed")
+
+    def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
+        """Outputs (fresh arrays) for inputs of the declared shapes (converted to float64)."""
+        self._load_inputs(inputs)
         out = np.empty(max(1, self._out_size))
         base, offs, res = out.ctypes.data, self._out_offsets, self._res
         for i in range(len(self.out_shapes)):
             res[i] = base + 8 * offs[i]
-        if self._fn(*self._ptrs, 0) != 0:
-            raise SolverError(f"function '{self.name}': evaluation failed")
+        self._run()
         return [out[offs[i]:offs[i + 1]].reshape(s) for i, s in enumerate(self.out_shapes)]
+
+    def call_into(self, inputs: Sequence[np.ndarray], outputs: Sequence[np.ndarray]) -> None:
+        """Evaluate into existing arrays (float64, C-contiguous, of the declared shapes; their
+        addresses are kept between calls with the same arrays)."""
+        self._load_inputs(inputs)
+        if len(outputs) != len(self.out_shapes):
+            raise SolverError(f"function '{self.name}': {len(self.out_shapes)} outputs "
+                              f"expected, got {len(outputs)}")
+        res, cache = self._res, self._out_cache
+        for i, o in enumerate(outputs):
+            hit = cache[i]
+            if hit is None or hit[0] is not o:
+                if (not isinstance(o, np.ndarray) or o.dtype != np.float64
+                        or not o.flags.c_contiguous or o.shape != self.out_shapes[i]):
+                    raise SolverError(
+                        f"function '{self.name}': output {i} must be a C-contiguous float64 "
+                        f"array of shape {self.out_shapes[i]}, got {getattr(o, 'shape', o)}")
+                hit = cache[i] = (o, o.ctypes.data)
+            res[i] = hit[1]
+        self._run()

@@ -9,8 +9,11 @@ config tables, the stage models and the controller's per-tick writing are all de
 these objects, so a term is written in one place.
 
 Builders receive a :class:`Build` (the model being built and the robot data); writers receive a
-tick object (the controller's per-tick quantities, duck-typed) and the rows (horizon nodes) of
-the phase they write, and return arrays of shape (rows, size).
+symbolic tick (the controller's per-tick quantities as CasADi matrices, fields and shapes in
+:data:`TICK_FIELDS`) and the rows (horizon nodes) of the phase they write, and return CasADi
+expressions of shape (rows, size): the controller compiles every writer of a configuration
+into one function (:class:`cfmpc.controller.writer.TermWriter`). :func:`select` and
+:func:`repeat_cols` are the elementwise helpers writers need.
 """
 
 from __future__ import annotations
@@ -19,13 +22,49 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
-__all__ = ["JOINTS", "WeightSpec", "CostSpec", "ConstraintSpec", "Build", "expand_weight",
-           "term_table"]
+__all__ = ["JOINTS", "TICK_FIELDS", "WeightSpec", "CostSpec", "ConstraintSpec", "Build",
+           "expand_weight", "term_table", "select", "repeat_cols"]
 
 #: Marker in WeightSpec.sizes: 1 (broadcast) or one value per joint.
 JOINTS = "joints"
+
+#: The tick fields writers read: name -> shape in terms of n1 (horizon rows), rows_wb (WB rows,
+#: n_wb + 1) and nj. contact / approach: 1.0 where true (left, right); pose, vel_ref: base
+#: pose residual and base-frame velocity references; foot_height_ref (m); held_vals: held
+#: support height (m), roll, pitch (rad) of the left then the right foot (0 where not held);
+#: joint_pos_ref, joint_vel_ref (rad, rad/s); foot_vel_ref: world sole velocities (m/s);
+#: foot_pos_ref: SRB foot xy in the base frame (m); h_max (m), fz_max (N): scalars.
+TICK_FIELDS: dict[str, tuple[str, ...]] = {
+    "contact": ("n1", "2"), "approach": ("n1", "2"), "pose": ("n1", "6"),
+    "vel_ref": ("n1", "6"), "foot_height_ref": ("n1", "2"), "held_vals": ("n1", "6"),
+    "joint_pos_ref": ("nj",), "joint_vel_ref": ("rows_wb", "nj"),
+    "foot_vel_ref": ("rows_wb", "6"), "foot_pos_ref": ("n1", "4"), "h_max": (),
+    "fz_max": (),
+}
+
+
+def _full(x: Any, n: int, m: int) -> ca.SX:
+    if isinstance(x, ca.SX):
+        return ca.repmat(x, n, m) if x.shape == (1, 1) else x
+    a = np.asarray(x, dtype=float)
+    if a.ndim == 0:
+        return ca.SX(ca.DM.ones(n, m) * float(a))
+    return ca.SX(ca.repmat(ca.DM(a.reshape(1, -1)), n, 1))
+
+
+def select(c: ca.SX, a: Any, b: Any) -> ca.SX:
+    """Elementwise ``a`` where ``c`` (1.0 / 0.0 entries) else ``b``; a, b: matrices of c's
+    shape, 1 x 1 expressions, scalars or rows (broadcast over c's rows; +-inf allowed)."""
+    n, m = c.shape
+    return ca.if_else(c > 0.5, _full(a, n, m), _full(b, n, m))
+
+
+def repeat_cols(c: ca.SX, k: int) -> ca.SX:
+    """Each column of c repeated k times ([c0 c0 c1 c1] for k = 2), as numpy's repeat."""
+    return ca.horzcat(*[c[:, j] for j in range(c.shape[1]) for _ in range(k)])
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from cfmpc.ocp.terms.base import Build, ConstraintSpec, CostSpec, WeightSpec
+from cfmpc.ocp.terms.base import Build, ConstraintSpec, CostSpec, WeightSpec, repeat_cols, select
 from cfmpc.ocp.terms.wb import (
     SIDES,
     _slack,
@@ -41,14 +41,14 @@ SRB_COSTS: tuple[CostSpec, ...] = (
         (WeightSpec("foot_pos_xy", (100, 100), (2,), "W_p foot position in the base frame, x "
                     "and y, to the below-hip reference (1/m^2)"),),
         lambda b: ca.vertcat(*[b.model.X[f"p_{s}"][0:2] for s in SIDES]), per_foot=True,
-        reference=lambda t, r: t.foot_pos_ref[r],
+        reference=lambda t, r: t.foot_pos_ref[r, :],
     ),
     CostSpec(
         "foot_height",
         (WeightSpec("foot_height", (10,), (1,), "W_h world foot height to the swing "
                     "reference (1/m^2)"),),
         foot_world_height, per_foot=True,
-        reference=lambda t, r: t.foot_height_ref[r],
+        reference=lambda t, r: t.foot_height_ref[r, :],
     ),
     CostSpec(
         "foot_vel",
@@ -62,14 +62,14 @@ SRB_COSTS: tuple[CostSpec, ...] = (
 
 
 def _no_slip_bounds(t, r):
-    lo = np.where(np.repeat(t.contact[r], 3, axis=1), 0.0, -_INF)
+    lo = select(repeat_cols(t.contact[r, :], 3), 0.0, -_INF)
     return lo, -lo
 
 
 def _foot_height_bounds(t, r):
-    c = t.contact[r]
-    held = t.held_vals[r, :, 0]
-    return np.where(c, held, 0.0), np.where(c, held, t.h_max)
+    c = t.contact[r, :]
+    held = t.held_vals[r, [0, 3]]
+    return select(c, held, 0.0), select(c, held, t.h_max)
 
 
 def _reach(b: Build):

@@ -10,7 +10,15 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from cfmpc.ocp.terms.base import JOINTS, Build, ConstraintSpec, CostSpec, WeightSpec
+from cfmpc.ocp.terms.base import (
+    JOINTS,
+    Build,
+    ConstraintSpec,
+    CostSpec,
+    WeightSpec,
+    repeat_cols,
+    select,
+)
 
 __all__ = ["WB_COSTS", "WB_CONSTRAINTS", "SIDES", "base_pose_residual", "base_pose_spec",
            "base_vel_spec", "wrench_spec"]
@@ -39,10 +47,9 @@ def _foot_vel_weight(tick, rows, w):
     swing = np.zeros(6) if swing is None else swing
     app = w.get("foot_vel_approach")
     app = swing if app is None else app
-    sw = ~tick.contact[rows]
-    out = np.where(np.repeat(tick.approach[rows], 3, axis=1), app,
-                   np.where(np.repeat(sw, 3, axis=1), swing, 0.0))
-    return out
+    sw = 1.0 - tick.contact[rows, :]
+    return select(repeat_cols(tick.approach[rows, :], 3), app,
+                  select(repeat_cols(sw, 3), swing, 0.0))
 
 
 def base_pose_spec(symbol: str) -> CostSpec:
@@ -53,7 +60,7 @@ def base_pose_spec(symbol: str) -> CostSpec:
                     f"{symbol} base position / orientation (x, y, z world; roll, pitch, yaw) "
                     "(1/m^2, 1/rad^2)"),),
         lambda b: base_pose_residual(b.model.X["dq_base"], b["R0"]),
-        reference=lambda t, r: t.pose[r],
+        reference=lambda t, r: t.pose[r, :],
     )
 
 
@@ -65,7 +72,7 @@ def base_vel_spec(symbol: str) -> CostSpec:
                     f"{symbol} base velocity (vx, vy, vz, wx, wy, wz) in the base frame "
                     "(s^2/m^2, s^2/rad^2)"),),
         lambda b: b.model.X["v_base"],
-        reference=lambda t, r: t.vel_ref[r],
+        reference=lambda t, r: t.vel_ref[r, :],
     )
 
 
@@ -89,8 +96,7 @@ WB_COSTS: tuple[CostSpec, ...] = (
                     "W_q joint position regularization to the nominal keyframe, 1 or n_j "
                     "entries (1/rad^2)"),),
         lambda b: b.model.X["dq_joints"],
-        reference=lambda t, r: np.broadcast_to(t.joint_pos_ref, (r.stop - r.start,
-                                                                 t.joint_pos_ref.size)),
+        reference=lambda t, r: ca.repmat(t.joint_pos_ref.T, r.stop - r.start, 1),
     ),
     base_vel_spec("W_v"),
     CostSpec(
@@ -99,14 +105,14 @@ WB_COSTS: tuple[CostSpec, ...] = (
                     "W_v joint velocity to the differential-IK reference, 1 or n_j entries "
                     "(s^2/rad^2)"),),
         lambda b: b.model.X["v_joints"],
-        reference=lambda t, r: t.joint_vel_ref[r],
+        reference=lambda t, r: t.joint_vel_ref[r, :],
     ),
     CostSpec(
         "foot_height",
         (WeightSpec("foot_height", (10,), (1,), "w_h foot height to the swing reference, per "
                     "foot (1/m^2)"),),
         lambda b: _feet(b, "height"), per_foot=True,
-        reference=lambda t, r: t.foot_height_ref[r],
+        reference=lambda t, r: t.foot_height_ref[r, :],
     ),
     CostSpec(
         "foot_roll_pitch",
@@ -134,7 +140,7 @@ WB_COSTS: tuple[CostSpec, ...] = (
         lambda b: ca.vertcat(*[b.kin.foot_velocity(b["dq"], b["v"], b["q0"], s)
                                for s in SIDES]),
         per_foot=True,
-        reference=lambda t, r: t.foot_vel_ref[r],
+        reference=lambda t, r: t.foot_vel_ref[r, :],
         node_weight=_foot_vel_weight,
     ),
     CostSpec(
@@ -148,26 +154,25 @@ WB_COSTS: tuple[CostSpec, ...] = (
 
 
 def _no_slip_bounds(t, r):
-    c = np.repeat(t.contact[r], 6, axis=1)
-    lo = np.where(c, 0.0, -_INF)
+    lo = select(repeat_cols(t.contact[r, :], 6), 0.0, -_INF)
     return lo, -lo
 
 
 def _foot_height_bounds(t, r):
-    c = t.contact[r]
-    held = t.held_vals[r, :, 0]
-    return np.where(c, held, 0.0), np.where(c, held, t.h_max)
+    c = t.contact[r, :]
+    held = t.held_vals[r, [0, 3]]
+    return select(c, held, 0.0), select(c, held, t.h_max)
 
 
 def _foot_flat_bounds(t, r):
-    c = np.repeat(t.contact[r], 2, axis=1)
-    held = t.held_vals[r, :, 1:].reshape(-1, 4)
-    return np.where(c, held, -_INF), np.where(c, held, _INF)
+    c = repeat_cols(t.contact[r, :], 2)
+    held = t.held_vals[r, [1, 2, 4, 5]]
+    return select(c, held, -_INF), select(c, held, _INF)
 
 
 def _fz_bounds(t, r):
-    c = t.contact[r]
-    return np.zeros(c.shape), np.where(c, t.fz_max, 0.0)
+    c = t.contact[r, :]
+    return select(c, 0.0, 0.0), select(c, t.fz_max, 0.0)
 
 
 def cone_spec() -> ConstraintSpec:
