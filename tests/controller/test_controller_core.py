@@ -118,3 +118,27 @@ def test_warm_start_is_the_previous_plan_moved_in_time(robot):
             np.testing.assert_allclose(got["x_srb"][j],
                                        xs[s0 + j] + f_srb * (xs[s0 + j + 1] - xs[s0 + j]))
         np.testing.assert_array_equal(ctl._plan_x, np.concatenate(xs))  # the plan is untouched
+
+
+def test_integral_action_moves_the_velocity_reference_toward_the_command(controller, robot):
+    """offset += gain * period * (command - measured heading-frame velocity), clipped to
+    0.1 m/s + 30 % of the command; reset clears it."""
+    cfg = controller.cfg.controller
+    assert cfg.velocity_integral_gain > 0
+    controller.reset(0.0, robot.q_stand, np.zeros(robot.nv))
+    q = robot.q_stand.copy()
+    yaw = 0.7
+    q[3:7] = [0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)]  # base yawed: heading frame != world
+    v = np.zeros(robot.nv)
+    v[:2] = [0.1, 0.02]  # base frame = heading frame here (no tilt)
+    cmd = np.array(controller.references.sampler.target[:2])
+    controller._integrate_velocity(q, v)
+    k = cfg.velocity_integral_gain * cfg.period
+    np.testing.assert_allclose(controller.references.velocity_offset, k * (cmd - v[:2]),
+                               atol=1e-12)
+    for _ in range(10000):  # saturates
+        controller._integrate_velocity(q, v)
+    np.testing.assert_allclose(controller.references.velocity_offset,
+                               np.sign(cmd - v[:2]) * (0.1 + 0.3 * np.abs(cmd)), atol=1e-12)
+    controller.reset(0.0, robot.q_stand, np.zeros(robot.nv))
+    np.testing.assert_array_equal(controller.references.velocity_offset, 0.0)

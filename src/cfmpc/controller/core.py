@@ -181,14 +181,20 @@ class Controller:
         if gain <= 0.0:
             return
         R = quat_matrix(q[3:7])
-        vw = R @ v[:3]
+        v0, v1, v2 = float(v[0]), float(v[1]), float(v[2])
+        vw0 = R[0, 0] * v0 + R[0, 1] * v1 + R[0, 2] * v2
+        vw1 = R[1, 0] * v0 + R[1, 1] * v1 + R[1, 2] * v2
         yaw = math.atan2(R[1, 0], R[0, 0])
         c, s = math.cos(yaw), math.sin(yaw)
-        meas = np.array([c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1]])
-        cmd = np.array(self.references.sampler.target[:2])
-        off = self.references.velocity_offset + gain * self.cfg.controller.period * (cmd - meas)
-        limit = 0.1 + 0.3 * np.abs(cmd)
-        self.references.velocity_offset = np.clip(off, -limit, limit)
+        meas = (c * vw0 + s * vw1, -s * vw0 + c * vw1)
+        k = gain * self.cfg.controller.period
+        off = self.references.velocity_offset
+        new = []
+        for i in range(2):
+            cmd = self.references.sampler.target[i]
+            limit = 0.1 + 0.3 * abs(cmd)
+            new.append(min(max(float(off[i]) + k * (cmd - meas[i]), -limit), limit))
+        self.references.velocity_offset = np.array(new)
 
     def _fallback_tau(self, t: float, v: np.ndarray) -> np.ndarray:
         policy = self.cfg.controller.fallback
