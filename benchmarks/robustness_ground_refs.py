@@ -1,11 +1,12 @@
 """Walking onto a slope or a step with ground-relative references (a script, not a test).
 
-An experiment for the controller's owner, not a change to it: in this process only,
-``cfmpc.controller.references`` is monkeypatched so that (mode "clip") the support height and
-tilt read from a standing foot are no longer clipped to [-1 cm, 0] / required to be within
-0.5 mm of z = 0, and (mode "relative") in addition the base-height, touchdown-height and
-future-contact-height references are offset by the height of the highest standing sole
-instead of z = 0. Prints the outcome per terrain and mode ("as_is": unpatched).
+An experiment for the controller's owner, not a change to it: (mode "clip") the support height
+a standing foot holds is no longer clipped to [-1 cm, 0] and need not be within 0.5 mm of z = 0
+(``controller.support_depth_max`` and ``controller.touch_height`` set to 10 cm), and (mode
+"relative", in this process only: ``References.tick`` monkeypatched) in addition the
+base-height, touchdown-height and future-contact-height references are offset by the height of
+the highest standing sole instead of z = 0. Prints the outcome per terrain and mode ("as_is":
+the defaults).
 
     .venv/bin/python benchmarks/robustness_ground_refs.py as_is clip relative
 """
@@ -27,18 +28,19 @@ TERRAINS = ({"step": 0.01}, {"step": 0.02}, {"step": -0.02}, {"slope": 0.0436},
 
 
 def _relative_tick(orig):
-    def tick(self, t, q0, v0, jc):
-        model, data = self.robot.pin_model, self._pin_data
+    def tick(self, t, q0, v0, jc, sole_rot):
+        model = self.robot.pin_model
+        data = model.createData()
         pin.forwardKinematics(model, data, q0)
-        z = np.array([pin.updateFramePlacement(model, data, f).translation[2]
-                      for f in self._sole_ids])
+        z = np.array([pin.updateFramePlacement(model, data, self.robot.sole_frame_ids[s])
+                      .translation[2] for s in ("left", "right")])
         standing = self.sampler.schedule.contact(t)
         g = float(np.max(z[standing])) if standing.any() else 0.0
         sample = self.sampler.sample
         self.sampler.sample = lambda t0: dataclasses.replace(
             sample(t0), base_height=sample(t0).base_height + g)
         try:
-            tk = orig(self, t, q0, v0, jc)
+            tk = orig(self, t, q0, v0, jc, sole_rot)
         finally:
             self.sampler.sample = sample
         c = tk.contact
@@ -47,7 +49,7 @@ def _relative_tick(orig):
         held = c[0] & (np.arange(n1)[:, None] < first_swing)
         tk.foot_height_ref = tk.foot_height_ref + np.where(held, 0.0, g)
         tk.held_vals = tk.held_vals.copy()
-        tk.held_vals[:, :, 0] += np.where(held, 0.0, g)
+        tk.held_vals[:, [0, 3]] += np.where(held, 0.0, g)  # (n+1, 6): h, roll, pitch per foot
         return tk
 
     return tick
@@ -56,15 +58,16 @@ def _relative_tick(orig):
 def main(modes: list[str]) -> None:
     """Run every terrain in every mode (each mode in a fresh patch state)."""
     original = refs.References.tick
-    consts = (refs._GROUND_HEIGHT, refs._TOUCH_HEIGHT)
-    cfg = load_config(None, {"sim.duration": 6.0, "controller.realtime": False})
+    base = {"sim.duration": 6.0, "controller.realtime": False}
     for mode in modes:
         refs.References.tick = original
-        refs._GROUND_HEIGHT, refs._TOUCH_HEIGHT = consts
+        overrides = dict(base)
         if mode in ("clip", "relative"):
-            refs._GROUND_HEIGHT = refs._TOUCH_HEIGHT = 0.10
+            overrides.update({"controller.support_depth_max": 0.10,
+                              "controller.touch_height": 0.10})
         if mode == "relative":
             refs.References.tick = _relative_tick(original)
+        cfg = load_config(None, overrides)
         for terrain in TERRAINS:
             s = scenario_walk(cfg, {"perturbation": {"terrain": terrain}})
             stop = s["extra"]["stop_time_s"]

@@ -112,11 +112,33 @@ class ControllerConfig(Section):
     """Warm start from the previous plan moved in time to the new tick (linear interpolation
     between its nodes, within each phase) instead of the plan as it was (ours; fewer HPIPM
     iterations, slightly larger height error: measured in configs/paper.toml)."""
+    velocity_offset_max: float = 0.1
+    """Integral action: the velocity offset stays within this (m/s) plus
+    ``velocity_offset_fraction`` of the command (ours)."""
+    velocity_offset_fraction: float = 0.3
+    """See ``velocity_offset_max`` (-)."""
+    approach_time: float = 0.3
+    """Time constant (s) of the base height / roll / pitch approach references
+    (cfmpc.controller.references; ours); 0 = step references."""
+    support_depth_max: float = 0.01
+    """Deepest support height below z = 0 (m) a standing foot holds (its soft-contact
+    penetration; ours)."""
+    support_tilt_max: float = 0.1
+    """Largest support roll / pitch (rad) a standing foot holds (ours)."""
+    touch_height: float = 5e-4
+    """Sole height (m) below which a foot rests on the floor; above it, its support is the
+    flat floor (ours)."""
+    delay_ema: float = 0.2
+    """Realtime mode: weight of the newest step time in the running delay estimate (ours)."""
 
     def validate(self) -> None:
-        """Check a positive rate and failure count."""
+        """Check a positive rate and failure count, non-negative tuning values."""
         positive(self.rate_hz, "rate_hz")
-        nonnegative(self.velocity_integral_gain, "velocity_integral_gain")
+        for name in ("velocity_integral_gain", "velocity_offset_max", "velocity_offset_fraction",
+                     "approach_time", "support_depth_max", "support_tilt_max", "touch_height"):
+            nonnegative(getattr(self, name), name)
+        require(0.0 < self.delay_ema <= 1.0, "delay_ema",
+                f"must be in (0, 1], got {self.delay_ema}")
         require(
             self.max_consecutive_failures >= 1,
             "max_consecutive_failures",

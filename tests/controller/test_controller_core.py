@@ -122,7 +122,7 @@ def test_warm_start_is_the_previous_plan_moved_in_time(robot):
 
 def test_integral_action_moves_the_velocity_reference_toward_the_command(controller, robot):
     """offset += gain * period * (command - measured heading-frame velocity), clipped to
-    0.1 m/s + 30 % of the command; reset clears it."""
+    velocity_offset_max + velocity_offset_fraction x the command; reset clears it."""
     cfg = controller.cfg.controller
     assert cfg.velocity_integral_gain > 0
     controller.reset(0.0, robot.q_stand, np.zeros(robot.nv))
@@ -138,7 +138,8 @@ def test_integral_action_moves_the_velocity_reference_toward_the_command(control
                                atol=1e-12)
     for _ in range(10000):  # saturates
         controller._integrate_velocity(q, v)
+    limit = cfg.velocity_offset_max + cfg.velocity_offset_fraction * np.abs(cmd)
     np.testing.assert_allclose(controller.references.velocity_offset,
-                               np.sign(cmd - v[:2]) * (0.1 + 0.3 * np.abs(cmd)), atol=1e-12)
+                               np.sign(cmd - v[:2]) * limit, atol=1e-12)
     controller.reset(0.0, robot.q_stand, np.zeros(robot.nv))
     np.testing.assert_array_equal(controller.references.velocity_offset, 0.0)

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 from controller_parts import make_parts
 
-from cfmpc.controller import references as refs_mod
+from cfmpc.config import load_config
 from cfmpc.controller import swing_xy_shape
 from cfmpc.controller.reference_math import TICK_OUTPUTS
 
@@ -24,7 +24,7 @@ def test_base_references_approach_the_targets_consistently(parts):
     """Height / roll / pitch references decay to the target with matching velocities, and
     are exactly the targets (zero velocity) at the target."""
     robot = parts.robot
-    tau = refs_mod.APPROACH_TIME
+    tau = parts.cfg.controller.approach_time
     assert tau is not None and tau > 0
     q = robot.q_stand.copy()
     q[2] += 0.02
@@ -129,3 +129,16 @@ def test_compiled_references_equal_their_casadi_expressions(parts):
         np.testing.assert_allclose(c.ravel(), np.asarray(e).ravel(), rtol=1e-12, atol=1e-12,
                                    err_msg=name)
         assert np.all(np.isfinite(c)), name
+
+
+def test_zero_approach_time_gives_step_references(heron, heron_kin):
+    """controller.approach_time = 0: the height reference is the target at every node and the
+    velocity references carry no approach."""
+    cfg = load_config().replace_dotted({"controller.approach_time": 0.0})
+    step = make_parts(heron, cfg, heron_kin)
+    q = heron.q_stand.copy()
+    q[2] += 0.02
+    tick, _ = step.tick(1.0, q, np.zeros(heron.nv))
+    target = tick.gait.base_height[0]
+    np.testing.assert_allclose(tick.pose[:, 2], target - q[2], atol=1e-12)
+    np.testing.assert_allclose(tick.vel_ref[:, 2], 0.0, atol=1e-12)

@@ -45,8 +45,6 @@ from cfmpc.solver.solver import ITER_COLUMNS, Timing
 __all__ = ["Controller", "make_controller"]
 
 SIDES = ("left", "right")
-#: Weight of the newest step time in the realtime delay estimate (ours).
-_DELAY_EMA = 0.2
 _TIMING_FIELDS = tuple(f.name for f in dataclasses.fields(Timing))
 
 
@@ -147,10 +145,10 @@ class Controller:
 
     def _update_delay(self, step_s: float) -> None:
         """Realtime mode: the expected delay of the next torque, the running mean of the step
-        time (EMA, weight _DELAY_EMA) rounded up to the simulation step and capped at two
+        time (EMA, weight controller.delay_ema) rounded up to the simulation step and capped at two
         control periods (the loop applies a torque after ceil(step / timestep) steps)."""
-        ema = step_s if self._step_ema is None else (
-            (1.0 - _DELAY_EMA) * self._step_ema + _DELAY_EMA * step_s)
+        a = self.cfg.controller.delay_ema
+        ema = step_s if self._step_ema is None else (1.0 - a) * self._step_ema + a * step_s
         self._step_ema = ema
         ts = self.cfg.sim.timestep
         self._delay = min(math.ceil(ema / ts - 1e-9) * ts, 2.0 * self.cfg.controller.period)
@@ -176,7 +174,8 @@ class Controller:
     def _integrate_velocity(self, q: np.ndarray, v: np.ndarray) -> None:
         """Integral action (controller.velocity_integral_gain): the base velocity reference's
         offset += gain * period * (command - measured planar velocity), heading frame; the
-        offset stays within 0.1 m/s + 30 % of the command."""
+        offset stays within controller.velocity_offset_max + velocity_offset_fraction x the
+        command."""
         gain = self.cfg.controller.velocity_integral_gain
         if gain <= 0.0:
             return
@@ -187,12 +186,13 @@ class Controller:
         yaw = math.atan2(R[1, 0], R[0, 0])
         c, s = math.cos(yaw), math.sin(yaw)
         meas = (c * vw0 + s * vw1, -s * vw0 + c * vw1)
-        k = gain * self.cfg.controller.period
+        ctl = self.cfg.controller
+        k = gain * ctl.period
         off = self.references.velocity_offset
         new = []
         for i in range(2):
             cmd = self.references.sampler.target[i]
-            limit = 0.1 + 0.3 * abs(cmd)
+            limit = ctl.velocity_offset_max + ctl.velocity_offset_fraction * abs(cmd)
             new.append(min(max(float(off[i]) + k * (cmd - meas[i]), -limit), limit))
         self.references.velocity_offset = np.array(new)
 

@@ -29,17 +29,9 @@ from cfmpc.kinematics import SymbolicKinematics
 from cfmpc.robot import Robot
 from cfmpc.solver.compiled import CompiledFunction
 
-__all__ = ["Tick", "References", "swing_xy_shape", "APPROACH_TIME"]
+__all__ = ["Tick", "References", "swing_xy_shape"]
 
 SIDES = ("left", "right")
-#: Largest support-surface height (m) and tilt (rad) read from a standing foot.
-_GROUND_HEIGHT = 0.01
-_GROUND_ANGLE = 0.1
-#: Sole height below which a foot counts as resting on the floor (m).
-_TOUCH_HEIGHT = 5e-4
-#: Time constant (s) of the height / roll / pitch approach references (ours, see
-#: References.tick); None gives step references.
-APPROACH_TIME: float | None = 0.3
 
 
 @dataclass
@@ -105,44 +97,45 @@ class References:
                 raise RobotError(f"robot '{robot.name}': the {s} sole depends on {cols.size} "
                                  "joints, the controller expects a 6-joint leg")
             leg_cols.append(cols)
-        gait = cfg.gait
+        gait, ctl = cfg.gait, cfg.controller
         walking = gait.kind == "walk"
         self.constants = ReferenceConstants(
             n1=cfg.horizon.n + 1, n_wb=n_wb, nq=robot.nq, nv=robot.nv, dt_wb=dt_wb,
             walking=walking, swing_speed=gait.cycle_time / gait.swing_time if walking else 0.0,
             stance_time=gait.stance_time, swing_time=gait.swing_time,
-            approach_time=APPROACH_TIME, q_stand_joints=robot.q_stand[7:].copy(),
+            approach_time=ctl.approach_time or None, q_stand_joints=robot.q_stand[7:].copy(),
             foot_nominal_xy=np.asarray(foot_nominal_xy, float).reshape(4),
-            leg_cols=(leg_cols[0], leg_cols[1]), ground_height=_GROUND_HEIGHT,
-            ground_angle=_GROUND_ANGLE, touch_height=_TOUCH_HEIGHT)
+            leg_cols=(leg_cols[0], leg_cols[1]), ground_height=ctl.support_depth_max,
+            ground_angle=ctl.support_tilt_max, touch_height=ctl.touch_height)
         kin = kin or SymbolicKinematics.from_robot(robot)
         self.function, ins, outs = tick_function(kin, self.constants)
         self._compiled = CompiledFunction(self.function, ins, outs, cache_dir)
 
     def tick(self, t: float, q0: np.ndarray, v0: np.ndarray, jc: list[np.ndarray],
              sole_rot: list[np.ndarray]) -> Tick:
-        """All references of the tick at time t (s) from the state (q0, v0); jc: the LOCAL
-        sole Jacobians at q0 (left, right); sole_rot: their rotations (world from sole).
+        """All references of the tick at time t (s) from the state (q0, v0); jc: the LOCAL sole
+        Jacobians at q0 (left, right); sole_rot: their rotations (world from sole).
 
         Base (eqs. 6, 13): the planar motion is the commanded one (unicycle integration of
         vx, vy, wz from the base at t0); height, roll and pitch approach their targets along
         e^(-t/tau) from the measured values with the matching velocity references (with a
         step in the pose reference and zero velocity references the velocity terms oppose
         every correction and, in the short WB horizon, defer it to the SRB phase, which the
-        applied first input never executes; tau = APPROACH_TIME). Joint velocities: the rates
-        that realise the base velocity reference with each sole at its reference velocity
-        (each leg's 6x6 block of the sole Jacobian), so Table I's joint-velocity weight
-        regularises deviations from the commanded motion. Swing soles: horizontal velocity
-        ``swing_speed * swing_xy_shape(s)`` times the commanded world velocity, vertical the
-        arc's. SRB feet (base frame): below the hip at mid-stance, moving back by v T_st over
-        a stance and forward again over a swing (the yaw rate is not accounted for).
+        applied first input never executes; tau = controller.approach_time). Joint
+        velocities: the rates that realise the base velocity reference with each sole at its
+        reference velocity (each leg's 6x6 block of the sole Jacobian), so Table I's joint-
+        velocity weight regularises deviations from the commanded motion. Swing soles:
+        horizontal velocity ``swing_speed * swing_xy_shape(s)`` times the commanded world
+        velocity, vertical the arc's. SRB feet (base frame): below the hip at mid-stance,
+        moving back by v T_st over a stance and forward again over a swing (the yaw rate is
+        not accounted for).
 
         Contact kinematics (eqs. 4, 5, 10): a foot standing at t keeps, until it lifts off,
         the height, roll and pitch it has at node 1, q1 = q0 (+) dt_wb v0 (the soft-contact
-        penetration and tilt MuJoCo shows, within _GROUND_HEIGHT / _GROUND_ANGLE; 0 for a
-        sole above _TOUCH_HEIGHT; holding the pose of q0 would leave an uncontrollable
-        violation on every stance row); after a touchdown in the horizon the targets are the
-        flat ground, 0."""
+        penetration and tilt MuJoCo shows, within controller.support_depth_max /
+        support_tilt_max; 0 for a sole above controller.touch_height; holding the pose of q0
+        would leave an uncontrollable violation on every stance row); after a touchdown in
+        the horizon the targets are the flat ground, 0."""
         ref = self.sampler.sample(t)
         out = dict(zip(TICK_OUTPUTS, self._compiled(
             q0, v0, jc[0], jc[1], sole_rot[0], sole_rot[1], ref.t, ref.contact,
