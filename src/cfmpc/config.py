@@ -117,9 +117,9 @@ class ControllerConfig(Section):
     ``velocity_offset_fraction`` of the command (ours)."""
     velocity_offset_fraction: float = 0.3
     """See ``velocity_offset_max`` (-)."""
-    approach_time: float = 0.3
+    approach_time: float = 0.1
     """Time constant (s) of the base height / roll / pitch approach references
-    (cfmpc.controller.references; ours); 0 = step references."""
+    (cfmpc.controller.references; ours); 0 = step references. Measured in configs/paper.toml."""
     support_depth_max: float = 0.01
     """Deepest support height below z = 0 (m) a standing foot holds (its soft-contact
     penetration; ours)."""
