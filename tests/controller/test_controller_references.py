@@ -142,3 +142,25 @@ def test_zero_approach_time_gives_step_references(heron, heron_kin):
     target = tick.gait.base_height[0]
     np.testing.assert_allclose(tick.pose[:, 2], target - q[2], atol=1e-12)
     np.testing.assert_allclose(tick.vel_ref[:, 2], 0.0, atol=1e-12)
+
+
+def test_foot_yaw_reference_turns_the_base_over_the_stance_foot(heron, heron_kin):
+    """With a yaw rate wz the stance sole's yaw in the base frame goes from +wz T_st/2 at
+    touchdown to -wz T_st/2 at lift-off (the base turns over it), a swing sole's back up;
+    without one it is 0 (the paper's reference)."""
+    cfg = load_config().replace_dotted({"target.wz": 0.4})
+    turning = make_parts(heron, cfg, heron_kin)
+    half, wz = 0.5 * cfg.gait.stance_time, 0.4
+    # left touches down at 0.4 s and lifts off at 0.9 s
+    for t, expected in ((0.4, half), (0.65, 0.0), (0.9 - 1e-6, -half)):
+        tick, data = turning.tick(t, heron.q_stand, np.zeros(heron.nv))
+        assert tick.contact[0, 0]
+        assert tick.foot_yaw_ref[0, 0] == pytest.approx(wz * expected, abs=1e-6)
+        y = turning.models.wb.y_layout.slice("foot_yaw")
+        np.testing.assert_allclose(data.arrays["wb"]["yref"][:, y], tick.foot_yaw_ref[:5],
+                                   atol=1e-12)
+    tick, _ = turning.tick(0.25, heron.q_stand, np.zeros(heron.nv))  # left in mid-swing
+    assert not tick.contact[0, 0] and abs(tick.foot_yaw_ref[0, 0]) < wz * half
+    straight, _ = make_parts(heron, load_config(), heron_kin).tick(0.25, heron.q_stand,
+                                                                   np.zeros(heron.nv))
+    np.testing.assert_array_equal(straight.foot_yaw_ref, 0.0)

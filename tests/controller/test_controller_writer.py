@@ -97,7 +97,7 @@ def test_columns_no_term_writes_keep_the_model_defaults(parts):
         np.testing.assert_array_equal(_rows(data, "wb", "lg", g, "cone"),
                                       _rows(default, "wb", "lg", g, "cone"))
         y = m.wb.y_layout
-        for block in ("foot_roll_pitch", "foot_yaw", "torque"):
+        for block in ("foot_roll_pitch", "foot_hip_y", "torque"):
             np.testing.assert_array_equal(data.arrays["wb"]["yref"][:, y.slice(block)],
                                           default.arrays["wb"]["yref"][:, y.slice(block)])
             np.testing.assert_array_equal(data.arrays["wb"]["w"][:, y.slice(block)],

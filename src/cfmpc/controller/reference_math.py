@@ -34,7 +34,7 @@ TICK_INPUTS = ("q0", "v0", "jc_left", "jc_right", "sole_rot_left", "sole_rot_rig
                "base_vel", "base_height", "base_xy", "base_yaw", "velocity_offset")
 #: Outputs, in order (the Tick fields of the same names).
 TICK_OUTPUTS = ("R0", "pose", "vel_ref", "held_vals", "foot_height_ref", "joint_pos_ref",
-                "joint_vel_ref", "foot_vel_ref", "foot_pos_ref")
+                "joint_vel_ref", "foot_vel_ref", "foot_pos_ref", "foot_yaw_ref")
 
 
 def swing_xy_shape(s):
@@ -85,7 +85,7 @@ def _shapes(c: ReferenceConstants) -> dict[str, tuple[int, ...]]:
             "base_xy": (n1, 2), "base_yaw": (n1,), "velocity_offset": (2,),
             "R0": (3, 3), "pose": (n1, 6), "vel_ref": (n1, 6), "held_vals": (n1, 6),
             "foot_height_ref": (n1, 2), "joint_pos_ref": (nj,), "joint_vel_ref": (rows, nj),
-            "foot_vel_ref": (rows, 6), "foot_pos_ref": (n1, 4)}
+            "foot_vel_ref": (rows, 6), "foot_pos_ref": (n1, 4), "foot_yaw_ref": (n1, 2)}
 
 
 def _clip(x, lo, hi):
@@ -185,6 +185,19 @@ def tick_function(kin: SymbolicKinematics, c: ReferenceConstants
             for j in range(2):
                 foot_pos[k, 2 * i + j] += d * bv[k, j]
 
+    # sole yaw in the base frame (the WB foot_yaw cost): with a commanded yaw rate wz the base
+    # turns over a standing foot, from +wz T_st/2 relative to it at touchdown to -wz T_st/2 at
+    # lift-off, and a swing foot turns forward again linearly in its phase (0 at wz = 0)
+    foot_yaw = ca.SX.zeros(n1, 2)
+    if c.walking:
+        half = 0.5 * c.stance_time
+        for k in range(n1):
+            for i in range(2):
+                d = ca.if_else(contact[k, i] > 0.5,
+                               m["time_to_touchdown"][k, i] - c.swing_time - half,
+                               (2.0 * m["swing_phase"][k, i] - 1.0) * half)
+                foot_yaw[k, i] = _clip(d, -half, half) * bv[k, 5]
+
     # joint velocity references: each leg's differential IK of the base and sole references
     joint_vel = ca.SX.zeros(rows, c.nv)
     for i, side in enumerate(SIDES):
@@ -199,7 +212,8 @@ def tick_function(kin: SymbolicKinematics, c: ReferenceConstants
     outs = {"R0": R0, "pose": pose, "vel_ref": vel_ref, "held_vals": held_vals,
             "foot_height_ref": m["foot_height"] + ca.horzcat(held_vals[:, 0], held_vals[:, 3]),
             "joint_pos_ref": ca.DM(c.q_stand_joints) - q0[7:],
-            "joint_vel_ref": joint_vel[:, 6:], "foot_vel_ref": foot_vel, "foot_pos_ref": foot_pos}
+            "joint_vel_ref": joint_vel[:, 6:], "foot_vel_ref": foot_vel, "foot_pos_ref": foot_pos,
+            "foot_yaw_ref": foot_yaw}
     f = ca.Function("cfmpc_tick_refs", syms, [sx_flat(outs[k]) for k in TICK_OUTPUTS],
                     list(TICK_INPUTS), list(TICK_OUTPUTS), {"cse": True})
     return f, [shapes[k] for k in TICK_INPUTS], [shapes[k] for k in TICK_OUTPUTS]

@@ -43,7 +43,8 @@ class Tick:
     references; foot_height_ref (n+1, 2) (m); held_vals (n+1, 6): held support height,
     roll, pitch of each foot (0 where not held); joint_pos_ref (nj,); joint_vel_ref (n_wb+1,
     nj); foot_vel_ref (n_wb+1, 6) world sole velocities (m/s); foot_pos_ref (n+1, 4): SRB foot
-    xy references in the base frame (SRB rows); h_max (m), fz_max (N).
+    xy references in the base frame (SRB rows); foot_yaw_ref (n+1, 2): sole yaw in the base frame
+    (rad); h_max (m), fz_max (N).
     """
 
     t: float
@@ -61,6 +62,7 @@ class Tick:
     joint_vel_ref: np.ndarray
     foot_vel_ref: np.ndarray
     foot_pos_ref: np.ndarray
+    foot_yaw_ref: np.ndarray
     h_max: float
     fz_max: float
 

@@ -36,12 +36,14 @@ JOINTS = "joints"
 #: pose residual and base-frame velocity references; foot_height_ref (m); held_vals: held
 #: support height (m), roll, pitch (rad) of the left then the right foot (0 where not held);
 #: joint_pos_ref, joint_vel_ref (rad, rad/s); foot_vel_ref: world sole velocities (m/s);
-#: foot_pos_ref: SRB foot xy in the base frame (m); h_max (m), fz_max (N): scalars.
+#: foot_pos_ref: SRB foot xy in the base frame (m); foot_yaw_ref: sole yaw in the base frame
+#: (rad); h_max (m), fz_max (N): scalars.
 TICK_FIELDS: dict[str, tuple[str, ...]] = {
     "contact": ("n1", "2"), "approach": ("n1", "2"), "pose": ("n1", "6"),
     "vel_ref": ("n1", "6"), "foot_height_ref": ("n1", "2"), "held_vals": ("n1", "6"),
     "joint_pos_ref": ("nj",), "joint_vel_ref": ("rows_wb", "nj"),
-    "foot_vel_ref": ("rows_wb", "6"), "foot_pos_ref": ("n1", "4"), "h_max": (),
+    "foot_vel_ref": ("rows_wb", "6"), "foot_pos_ref": ("n1", "4"), "foot_yaw_ref": ("n1", "2"),
+    "h_max": (),
     "fz_max": (),
 }
 

@@ -122,8 +122,10 @@ WB_COSTS: tuple[CostSpec, ...] = (
     ),
     CostSpec(
         "foot_yaw",
-        (WeightSpec("foot_yaw", (60,), (1,), "w_psi foot yaw in the base frame (1/rad^2)"),),
+        (WeightSpec("foot_yaw", (60,), (1,), "w_psi foot yaw in the base frame to the turning "
+                    "reference (0 without a yaw rate) (1/rad^2)"),),
         lambda b: _feet(b, "yaw"), per_foot=True,
+        reference=lambda t, r: t.foot_yaw_ref[r, :],
     ),
     CostSpec(
         "foot_hip_y",
