@@ -1,6 +1,8 @@
 """The cascaded-fidelity MPC controller (:class:`Controller`) and its per-tick parts:
 stage parameters (:mod:`~cfmpc.controller.params`), references (:mod:`~cfmpc.controller.
-references`), term writing (:mod:`~cfmpc.controller.writer`)."""
+references`, their maths compiled: :mod:`~cfmpc.controller.reference_math`), term writing
+(:mod:`~cfmpc.controller.writer`), the warm start's re-expression
+(:mod:`~cfmpc.controller.guess`)."""
 
 from cfmpc.controller.core import Controller, make_controller
 from cfmpc.controller.params import Linearization
