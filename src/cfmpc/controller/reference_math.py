@@ -33,7 +33,7 @@ TICK_INPUTS = ("q0", "v0", "jc_left", "jc_right", "sole_rot_left", "sole_rot_rig
                "contact", "swing_phase", "foot_height", "foot_vz", "time_to_touchdown",
                "base_vel", "base_height", "base_xy", "base_yaw", "velocity_offset")
 #: Outputs, in order (the Tick fields of the same names).
-TICK_OUTPUTS = ("R0", "pose", "vel_ref", "held_vals", "foot_height_ref", "joint_pos_ref",
+TICK_OUTPUTS = ("pose", "vel_ref", "held_vals", "foot_height_ref", "joint_pos_ref",
                 "joint_vel_ref", "foot_vel_ref", "foot_pos_ref", "foot_yaw_ref")
 
 
@@ -83,7 +83,7 @@ def _shapes(c: ReferenceConstants) -> dict[str, tuple[int, ...]]:
             "swing_phase": (n1, 2), "foot_height": (n1, 2), "foot_vz": (n1, 2),
             "time_to_touchdown": (n1, 2), "base_vel": (n1, 6), "base_height": (n1,),
             "base_xy": (n1, 2), "base_yaw": (n1,), "velocity_offset": (2,),
-            "R0": (3, 3), "pose": (n1, 6), "vel_ref": (n1, 6), "held_vals": (n1, 6),
+            "pose": (n1, 6), "vel_ref": (n1, 6), "held_vals": (n1, 6),
             "foot_height_ref": (n1, 2), "joint_pos_ref": (nj,), "joint_vel_ref": (rows, nj),
             "foot_vel_ref": (rows, 6), "foot_pos_ref": (n1, 4), "foot_yaw_ref": (n1, 2)}
 
@@ -209,7 +209,7 @@ def tick_function(kin: SymbolicKinematics, c: ReferenceConstants
         for a, col in enumerate(cols):
             joint_vel[:, col] = sol[:, a]
 
-    outs = {"R0": R0, "pose": pose, "vel_ref": vel_ref, "held_vals": held_vals,
+    outs = {"pose": pose, "vel_ref": vel_ref, "held_vals": held_vals,
             "foot_height_ref": m["foot_height"] + ca.horzcat(held_vals[:, 0], held_vals[:, 3]),
             "joint_pos_ref": ca.DM(c.q_stand_joints) - q0[7:],
             "joint_vel_ref": joint_vel[:, 6:], "foot_vel_ref": foot_vel, "foot_pos_ref": foot_pos,

@@ -38,7 +38,7 @@ SIDES = ("left", "right")
 class Tick:
     """The quantities the term writers read for one tick (rows: horizon gait rows 0..n).
 
-    t (s), q0, v0 (Pinocchio state), R0; gait: the sampled GaitReference; contact, approach
+    t (s), q0, v0 (Pinocchio state); gait: the sampled GaitReference; contact, approach
     (n+1, 2) bool; pose, vel_ref (n+1, 6): base pose residual and base-frame velocity
     references; foot_height_ref (n+1, 2) (m); held_vals (n+1, 6): held support height,
     roll, pitch of each foot (0 where not held); joint_pos_ref (nj,); joint_vel_ref (n_wb+1,
@@ -50,7 +50,6 @@ class Tick:
     t: float
     q0: np.ndarray
     v0: np.ndarray
-    R0: np.ndarray
     gait: GaitReference
     contact: np.ndarray
     approach: np.ndarray

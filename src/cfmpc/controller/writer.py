@@ -93,7 +93,6 @@ class TermWriter:
                          list(self._inputs), [f"{g}_{f}" for g, f in self._outputs],
                          {"cse": True})
         self._fn = CompiledFunction(fn, in_shapes, out_shapes, cache_dir)
-        self._touched = tuple(sorted({"p", *(f for _, f in self._outputs)}))
         # state-only constraint rows of the first node: inactive (x0 fixes the state)
         first = problem.stages[0].model
         self._first_group = problem.stages[0].group
@@ -104,7 +103,7 @@ class TermWriter:
                    if c.name in {s.name for s in models.terms[first.name][1] if not s.inputs}]
             if idx:
                 self._first_inactive.append((*KIND_FIELDS[kind], np.concatenate(idx)))
-        self._touched = tuple(sorted({*self._touched,
+        self._touched = tuple(sorted({"p", *(f for _, f in self._outputs),
                                       *(f for lo_up in self._first_inactive for f in lo_up[:2])}))
 
     def write(self, data: ProblemData, tick, wb_params: np.ndarray,
