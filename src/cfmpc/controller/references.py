@@ -127,9 +127,11 @@ class References:
         reference velocity (each leg's 6x6 block of the sole Jacobian), so Table I's joint-
         velocity weight regularises deviations from the commanded motion. Swing soles:
         horizontal velocity ``swing_speed * swing_xy_shape(s)`` times the commanded world
-        velocity, vertical the arc's. SRB feet (base frame): below the hip at mid-stance,
-        moving back by v T_st over a stance and forward again over a swing (the yaw rate is
-        not accounted for).
+        velocity, vertical the arc's. Sole yaw in the base frame (the foot_yaw cost): the base
+        turns over a standing sole from +wz T_st/2 at touchdown to -wz T_st/2 at lift-off, a
+        swing sole turns back (0 without a yaw rate). SRB feet (base frame): below the hip at
+        mid-stance, moving back by v T_st over a stance and forward again over a swing (the yaw
+        rate is not accounted for).
 
         Contact kinematics (eqs. 4, 5, 10): a foot standing at t keeps, until it lifts off,
         the height, roll and pitch it has at node 1, q1 = q0 (+) dt_wb v0 (the soft-contact

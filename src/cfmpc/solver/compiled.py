@@ -1,9 +1,9 @@
 """A CasADi function compiled to C and called on numpy arrays (one C crossing per call).
 
 The function's inputs and outputs are dense column vectors holding C-order numpy arrays of
-declared shapes (:func:`sx_array` and :func:`sx_flat` build them), so a call passes the input
-arrays' memory as is and returns fresh output arrays of their shapes: no conversion, no copy
-beyond a float64 C-contiguous view of each input.
+declared shapes (:func:`sx_array` and :func:`sx_flat` build them). A call copies each input
+into a fixed buffer (converting to float64 on the way) and either returns fresh output arrays
+(``__call__``) or writes into given ones (:meth:`CompiledFunction.call_into`).
 """
 
 from __future__ import annotations
