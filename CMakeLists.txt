@@ -28,6 +28,9 @@ target_compile_options(cfmpc_acados PRIVATE -O2 -Wall -Wextra -Wno-unused-parame
 set_source_files_properties("${CMAKE_SOURCE_DIR}/src/cfmpc/solver/csrc/cfmpc_project.c"
   PROPERTIES COMPILE_OPTIONS "-O3;-march=haswell;-mtune=generic;-fopenmp-simd"
              COMPILE_DEFINITIONS "CFMPC_OMP_SIMD")
+# The inf norm that stands in for BLASFEO's (cfmpc_vecnrm.c) uses AVX2, like BLASFEO's build.
+set_source_files_properties("${CMAKE_SOURCE_DIR}/src/cfmpc/solver/csrc/cfmpc_vecnrm.c"
+  PROPERTIES COMPILE_OPTIONS "-O3;-march=haswell;-mtune=generic")
 # DT_RPATH (not RUNPATH) so that libacados, which has none, finds its siblings too.
 target_link_options(cfmpc_acados PRIVATE "-Wl,--disable-new-dtags")
 set_target_properties(cfmpc_acados PROPERTIES
