@@ -21,6 +21,7 @@ from cfmpc.kinematics import (
     quat_matrix_sx,
     quat_mul_sx,
 )
+from cfmpc.ocp.terms.base import tick_field_shape
 from cfmpc.solver.compiled import sx_array, sx_flat
 
 __all__ = ["ReferenceConstants", "TICK_INPUTS", "TICK_OUTPUTS", "tick_function",
@@ -77,15 +78,16 @@ class ReferenceConstants:
 
 
 def _shapes(c: ReferenceConstants) -> dict[str, tuple[int, ...]]:
-    n1, rows, nj = c.n1, c.n_wb + 1, c.nv - 6
-    return {"q0": (c.nq,), "v0": (c.nv,), "jc_left": (6, c.nv), "jc_right": (6, c.nv),
-            "sole_rot_left": (3, 3), "sole_rot_right": (3, 3), "t": (n1,), "contact": (n1, 2),
-            "swing_phase": (n1, 2), "foot_height": (n1, 2), "foot_vz": (n1, 2),
-            "time_to_touchdown": (n1, 2), "base_vel": (n1, 6), "base_height": (n1,),
-            "base_xy": (n1, 2), "base_yaw": (n1,), "velocity_offset": (2,),
-            "pose": (n1, 6), "vel_ref": (n1, 6), "held_vals": (n1, 6),
-            "foot_height_ref": (n1, 2), "joint_pos_ref": (nj,), "joint_vel_ref": (rows, nj),
-            "foot_vel_ref": (rows, 6), "foot_pos_ref": (n1, 4), "foot_yaw_ref": (n1, 2)}
+    """Input shapes, and the outputs' from the tick fields the term writers read."""
+    n1 = c.n1
+    out = {"q0": (c.nq,), "v0": (c.nv,), "jc_left": (6, c.nv), "jc_right": (6, c.nv),
+           "sole_rot_left": (3, 3), "sole_rot_right": (3, 3), "t": (n1,), "contact": (n1, 2),
+           "swing_phase": (n1, 2), "foot_height": (n1, 2), "foot_vz": (n1, 2),
+           "time_to_touchdown": (n1, 2), "base_vel": (n1, 6), "base_height": (n1,),
+           "base_xy": (n1, 2), "base_yaw": (n1,), "velocity_offset": (2,)}
+    for name in TICK_OUTPUTS:
+        out[name] = tick_field_shape(name, n1, c.n_wb + 1, c.nv - 6)
+    return out
 
 
 def _clip(x, lo, hi):

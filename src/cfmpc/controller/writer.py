@@ -21,7 +21,7 @@ from cfmpc.ocp.cascade import CascadeModels
 from cfmpc.ocp.data import ProblemData
 from cfmpc.ocp.model import KIND_FIELDS
 from cfmpc.ocp.problem import Problem
-from cfmpc.ocp.terms.base import TICK_FIELDS
+from cfmpc.ocp.terms.base import TICK_FIELDS, tick_field_shape
 from cfmpc.solver.compiled import CompiledFunction, sx_array, sx_flat
 
 __all__ = ["TermWriter"]
@@ -45,11 +45,10 @@ class TermWriter:
                                                                        n_wb + n_srb + 1))
             phase_of.update(srb="srb", terminal="srb")
         dq_joints = models.wb.x_layout.slice("dq_joints")
-        dims = {"n1": n_wb + n_srb + 1, "rows_wb": n_wb + 1,
-                "nj": dq_joints.stop - dq_joints.start, "2": 2, "4": 4, "6": 6}
+        n1, rows_wb, nj = n_wb + n_srb + 1, n_wb + 1, dq_joints.stop - dq_joints.start
         syms, in_shapes, tick = [], [], SimpleNamespace()
-        for name, keys in TICK_FIELDS.items():
-            shape = tuple(dims[k] for k in keys)
+        for name in TICK_FIELDS:
+            shape = tick_field_shape(name, n1, rows_wb, nj)
             sym, mat = sx_array(name, shape)
             syms.append(sym)
             in_shapes.append(shape)

@@ -25,8 +25,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["JOINTS", "TICK_FIELDS", "WeightSpec", "CostSpec", "ConstraintSpec", "Build",
-           "expand_weight", "term_table", "select", "repeat_cols"]
+__all__ = ["JOINTS", "TICK_FIELDS", "tick_field_shape", "WeightSpec", "CostSpec",
+           "ConstraintSpec", "Build", "expand_weight", "term_table", "select", "repeat_cols"]
 
 #: Marker in WeightSpec.sizes: 1 (broadcast) or one value per joint.
 JOINTS = "joints"
@@ -46,6 +46,13 @@ TICK_FIELDS: dict[str, tuple[str, ...]] = {
     "h_max": (),
     "fz_max": (),
 }
+
+
+def tick_field_shape(name: str, n1: int, rows_wb: int, nj: int) -> tuple[int, ...]:
+    """The shape of tick field ``name`` (:data:`TICK_FIELDS`) for a horizon of n1 rows,
+    rows_wb WB rows and nj joints."""
+    dims = {"n1": n1, "rows_wb": rows_wb, "nj": nj}
+    return tuple(dims[k] if k in dims else int(k) for k in TICK_FIELDS[name])
 
 
 def _full(x: Any, n: int, m: int) -> ca.SX:
