@@ -143,3 +143,28 @@ def test_integral_action_moves_the_velocity_reference_toward_the_command(control
                                np.sign(cmd - v[:2]) * limit, atol=1e-12)
     controller.reset(0.0, robot.q_stand, np.zeros(robot.nv))
     np.testing.assert_array_equal(controller.references.velocity_offset, 0.0)
+
+
+def test_integral_action_measures_the_heading_frame_velocity_of_a_tilted_base(controller,
+                                                                              robot):
+    """The measured velocity is R v (world) turned into the heading frame (yaw of R), also for
+    a tilted base and a quaternion that is not normalized."""
+    from cfmpc.lie import quat_matrix
+
+    cfg = controller.cfg.controller
+    controller.reset(0.0, robot.q_stand, np.zeros(robot.nv))
+    q = robot.q_stand.copy()
+    quat = np.array([0.08, -0.12, 0.35, 0.92]) * 1.3
+    q[3:7] = quat
+    v = np.zeros(robot.nv)
+    v[:3] = [0.2, -0.05, 0.04]
+    R = quat_matrix(quat)
+    yaw = np.arctan2(R[1, 0], R[0, 0])
+    c, s = np.cos(yaw), np.sin(yaw)
+    vw = R @ v[:3]
+    meas = np.array([c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1]])
+    cmd = np.array(controller.references.sampler.target[:2])
+    controller._integrate_velocity(q, v)
+    k = cfg.velocity_integral_gain * cfg.period
+    np.testing.assert_allclose(controller.references.velocity_offset, k * (cmd - meas),
+                               atol=1e-14)

@@ -35,7 +35,7 @@ from cfmpc.controller.writer import TermWriter
 from cfmpc.errors import SolverError
 from cfmpc.interfaces import TickResult
 from cfmpc.kinematics import SymbolicKinematics
-from cfmpc.lie import integrate, quat_matrix
+from cfmpc.lie import integrate
 from cfmpc.ocp.cascade import build_models, build_problem
 from cfmpc.robot import Robot
 from cfmpc.solver import Solver
@@ -179,21 +179,28 @@ class Controller:
         gain = self.cfg.controller.velocity_integral_gain
         if gain <= 0.0:
             return
-        R = quat_matrix(q[3:7])
-        v0, v1, v2 = float(v[0]), float(v[1]), float(v[2])
-        vw0 = R[0, 0] * v0 + R[0, 1] * v1 + R[0, 2] * v2
-        vw1 = R[1, 0] * v0 + R[1, 1] * v1 + R[1, 2] * v2
-        yaw = math.atan2(R[1, 0], R[0, 0])
+        qx, qy, qz, qw = q[3:7].tolist()
+        s2 = 2.0 / (qx * qx + qy * qy + qz * qz + qw * qw)
+        # the first two rows of the base rotation (world from base; quaternion normalized)
+        r00 = 1.0 - s2 * (qy * qy + qz * qz)
+        r01, r02 = s2 * (qx * qy - qw * qz), s2 * (qx * qz + qw * qy)
+        r10, r12 = s2 * (qx * qy + qw * qz), s2 * (qy * qz - qw * qx)
+        r11 = 1.0 - s2 * (qx * qx + qz * qz)
+        v0, v1, v2 = v[:3].tolist()
+        vw0 = r00 * v0 + r01 * v1 + r02 * v2
+        vw1 = r10 * v0 + r11 * v1 + r12 * v2
+        yaw = math.atan2(r10, r00)
         c, s = math.cos(yaw), math.sin(yaw)
         meas = (c * vw0 + s * vw1, -s * vw0 + c * vw1)
         ctl = self.cfg.controller
         k = gain * ctl.period
-        off = self.references.velocity_offset
+        off = self.references.velocity_offset.tolist()
+        target = self.references.sampler.target
         new = []
         for i in range(2):
-            cmd = self.references.sampler.target[i]
+            cmd = float(target[i])
             limit = ctl.velocity_offset_max + ctl.velocity_offset_fraction * abs(cmd)
-            new.append(min(max(float(off[i]) + k * (cmd - meas[i]), -limit), limit))
+            new.append(min(max(off[i] + k * (cmd - meas[i]), -limit), limit))
         self.references.velocity_offset = np.array(new)
 
     def _fallback_tau(self, t: float, v: np.ndarray) -> np.ndarray:
@@ -228,7 +235,7 @@ class Controller:
         t_start = time.perf_counter()
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
             raise SolverError("controller: the measured state contains NaN or inf")
         t_meas = t
         self._integrate_velocity(q, v)
@@ -255,7 +262,7 @@ class Controller:
             error = str(exc)
         t_solve = time.perf_counter()
         ok = res is not None and res.status in (0, 2) and bool(
-            np.all(np.isfinite(self.solver.last_u)))
+            np.isfinite(self.solver.last_u).all())
         fallback = None
         if ok:
             tau = res.u[0][: self.robot.nj].copy()

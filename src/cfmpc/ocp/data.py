@@ -83,7 +83,7 @@ def _rows(value: Any, m: int, count: int, pre: str, finite: bool = True) -> np.n
     if np.any(np.isnan(arr)):
         bad = np.argwhere(np.isnan(arr))[0]
         raise SolverError(f"{pre}: NaN at (stage {bad[0]}, element {bad[-1]})")
-    if finite and not np.all(np.isfinite(arr)):
+    if finite and not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise SolverError(f"{pre}: non-finite value at (stage {bad[0]}, element {bad[-1]})")
     return arr
@@ -102,6 +102,7 @@ class ProblemData:
         self.problem = problem
         self.arrays: dict[str, dict[str, np.ndarray]] = {}
         self.full_w: dict[int, np.ndarray] = {}
+        self._cat: dict[str, np.ndarray] = {}
         # fields whose stages all have the model's layout live in one flat buffer (the
         # solver's layout) with a (n_stages, size) view per phase: no copy when sent
         self._flat = {f: np.zeros(sum(problem.group(g)[1] * _field_layout(problem.group(g)[2],
@@ -150,6 +151,7 @@ class ProblemData:
         new = object.__new__(ProblemData)
         new.problem = self.problem
         new._flat = {f: a.copy() for f, a in self._flat.items()}
+        new._cat = {}
         new.arrays = {}
         for g, d in self.arrays.items():
             new.arrays[g] = {}
@@ -176,7 +178,8 @@ class ProblemData:
     # ------------------------------------------------------------------ flat arrays
     def flat(self, field: str) -> np.ndarray:
         """The concatenated per-stage array of a solver field (module docstring); for the
-        fields that have one, the buffer behind the phase arrays itself (do not resize)."""
+        fields that have one, the buffer behind the phase arrays itself (do not resize); for
+        lbx / ubx one buffer per field, refilled by each call."""
         groups = self.problem.group_names
         if field == "W":
             return self._flat_full_w()
@@ -184,8 +187,12 @@ class ProblemData:
             return self._flat[field]
         parts = [self.arrays[g][field] for g in groups]
         if field in ("lbx", "ubx"):
-            first = parts[0][1:].ravel()
-            return np.concatenate([self.x0, first] + [p.ravel() for p in parts[1:]])
+            # one buffer per field, refilled: the solver's send keeps its address
+            pieces = [self.x0, parts[0][1:].ravel()] + [p.ravel() for p in parts[1:]]
+            buf = self._cat.get(field)
+            if buf is None or buf.size != sum(a.size for a in pieces):
+                buf = self._cat[field] = np.empty(sum(a.size for a in pieces))
+            return np.concatenate(pieces, out=buf)
         if field in _SLACK_FIELDS:
             first = parts[0]
             return np.concatenate([first[0, self._keep0], first[1:].ravel()]
@@ -241,7 +248,7 @@ class ProblemData:
                 f"problem '{self.problem.name}', field 'x0': expected {st.nx} values "
                 f"(layout '{st.model.x_layout.name}'), got {arr.size}"
             )
-        if not np.all(np.isfinite(arr)):
+        if not np.isfinite(arr).all():
             bad = int(np.flatnonzero(~np.isfinite(arr))[0])
             raise SolverError(
                 f"problem '{self.problem.name}', field 'x0': non-finite value at element {bad}"
@@ -330,7 +337,7 @@ class ProblemData:
             raise SolverError(
                 f"{pre}: full weight must be ({m}, {m}) or ({sel.size}, {m}, {m}), got {arr.shape}"
             )
-        if not np.all(np.isfinite(arr)) or not np.allclose(arr, np.swapaxes(arr, 1, 2)):
+        if not np.isfinite(arr).all() or not np.allclose(arr, np.swapaxes(arr, 1, 2)):
             raise SolverError(f"{pre}: weight matrix must be finite and symmetric")
         if m and np.linalg.eigvalsh(arr).min() < -1e-12 * max(1.0, float(np.abs(arr).max())):
             raise SolverError(f"{pre}: weight matrix must be positive semi-definite")

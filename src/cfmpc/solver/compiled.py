@@ -92,10 +92,11 @@ class CompiledFunction:
             raise SolverError(f"function '{self.name}': {len(self._in)} inputs expected, "
                               f"got {len(inputs)}")
         for i, (a, buf) in enumerate(zip(inputs, self._in, strict=True)):
-            if np.shape(a) != buf.shape:
+            shape = a.shape if isinstance(a, np.ndarray) else np.shape(a)
+            if shape != buf.shape:
                 raise SolverError(f"function '{self.name}': input {i} has shape "
-                                  f"{np.shape(a)}, expected {buf.shape}")
-            np.copyto(buf, a, casting="unsafe")
+                                  f"{shape}, expected {buf.shape}")
+            buf[...] = a
 
     def _run(self) -> None:
         if self._fn(*self._ptrs, 0) != 0:

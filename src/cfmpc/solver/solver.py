@@ -321,7 +321,7 @@ class Solver:
         out = []
         for i, size in enumerate(sizes[: len(traj)]):
             arr = np.asarray(traj[i], dtype=float).reshape(-1)
-            if arr.size != size or not np.all(np.isfinite(arr)):
+            if arr.size != size or not np.isfinite(arr).all():
                 raise SolverError(
                     f"problem '{self.problem.name}': initial guess '{what}' at "
                     f"stage {i} needs {size} finite values, got {arr.size}"
@@ -369,13 +369,13 @@ class Solver:
         """Set the iterate from concatenated arrays (the per-tick fast path of
         :meth:`warm_start`): x of all stages, u of all stages or None (keep the solver's)."""
         x = np.ascontiguousarray(x, dtype=float)
-        if x.size != self._x_buf.size or not np.all(np.isfinite(x)):
+        if x.size != self._x_buf.size or not np.isfinite(x).all():
             raise SolverError(f"problem '{self.problem.name}': iterate x needs "
                               f"{self._x_buf.size} finite values, got {x.size}")
         self._send("x", x)
         if u is not None:
             u = np.ascontiguousarray(u, dtype=float)
-            if u.size != self._u_buf.size or not np.all(np.isfinite(u)):
+            if u.size != self._u_buf.size or not np.isfinite(u).all():
                 raise SolverError(f"problem '{self.problem.name}': iterate u needs "
                                   f"{self._u_buf.size} finite values, got {u.size}")
             self._send("u", u)

@@ -144,6 +144,24 @@ static external_function_param_casadi *load_fun(cfmpc_solver *s, const char *nam
     return f;
 }
 
+/* Points the parameter input of every function of a stage at the first one's, so that one
+ * set_param call sets them all (cfmpc_set "p"): each function otherwise keeps its own copy
+ * of the stage's parameters (acados v0.2.2). The functions of a stage take the same p
+ * (load_fun checked each np against the stage's). */
+static void share_params(external_function_param_casadi **f)
+{
+    external_function_param_casadi *first = NULL;
+    for (int k = 0; k < FUN_COUNT; k++) {
+        if (!f[k] || f[k]->np == 0) continue;
+        if (!first) {
+            first = f[k];
+            continue;
+        }
+        if (f[k]->np == first->np)
+            f[k]->args[f[k]->in_num - 1] = first->args[first->in_num - 1];
+    }
+}
+
 /* Loads the bnd_fun of a stage (called by the glue itself, casadi's own signature) and checks
  * it: input p, outputs bx0 (nbx at stages > 0), bu0 (nbu), g0 (ng), C (ng x nx), D (ng x nu),
  * all dense. Grows the shared work buffers. */
@@ -397,6 +415,7 @@ static int load_functions(cfmpc_solver *s, const int *stage_model, int n_models,
             s->fun[i * FUN_COUNT + k] = load_fun(s, name, k, i, nx1, err, errlen);
             if (!s->fun[i * FUN_COUNT + k]) return -1;
         }
+        share_params(s->fun + i * FUN_COUNT);
     }
     long out_max = 1;
     for (int i = 0; i <= N; i++) {

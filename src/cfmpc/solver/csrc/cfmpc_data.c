@@ -95,9 +95,16 @@ int cfmpc_set(cfmpc_solver *s, int field, const double *data, long n)
             case F_p: {
                 int np = DIM(s, np, i);
                 if (np > 0) {
+                    /* the stage's functions share one parameter buffer (share_params), except
+                     * one whose np differed: each distinct buffer is set once */
+                    const double *seen = NULL;
                     for (int k = 0; k < FUN_COUNT; k++) {
                         external_function_param_casadi *f = s->fun[i * FUN_COUNT + k];
-                        if (f) f->set_param(f, (double *)ptr);
+                        if (!f || f->np == 0) continue;
+                        const double *buf = f->args[f->in_num - 1];
+                        if (buf == seen) continue;
+                        f->set_param(f, (double *)ptr);
+                        if (!seen) seen = buf;
                     }
                 }
                 ptr += np;
