@@ -135,3 +135,20 @@ def test_load_log_errors(tmp_path):
     np.savez(tmp_path / "other.npz", a=np.zeros(2))
     with pytest.raises(LogError, match="meta_json: missing"):
         load_log(tmp_path / "other.npz")
+
+
+def test_stacked_per_tick_dicts_mark_missing_and_misshaped_entries_nan():
+    from cfmpc.sim.log import _stack_dicts
+
+    rows = [{"a": 1.0, "b": np.arange(3.0), "c": np.ones((2, 2))},
+            {"a": 2.0, "b": np.arange(3.0) + 1},
+            {"a": np.float64(3.0), "b": np.arange(4.0), "c": np.zeros((2, 2))}]
+    out = _stack_dicts(rows)
+    np.testing.assert_array_equal(out["a"], [1.0, 2.0, 3.0])
+    assert out["b"].shape == (3, 3)
+    np.testing.assert_array_equal(out["b"][:2], [[0, 1, 2], [1, 2, 3]])
+    assert np.isnan(out["b"][2]).all()  # mis-shaped in the last tick
+    assert out["c"].shape == (3, 2, 2)
+    assert np.isnan(out["c"][1]).all() and (out["c"][2] == 0).all()  # missing in tick 1
+    full = _stack_dicts([{"x": np.full(2, 7.0)}, {"x": np.full(2, 8.0)}])
+    assert full["x"].dtype == np.float64 and full["x"].tolist() == [[7, 7], [8, 8]]

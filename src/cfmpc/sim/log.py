@@ -197,18 +197,26 @@ def json_safe(obj: Any) -> Any:
 # recording
 
 
+def _shape(val: Any) -> tuple[int, ...]:
+    return val.shape if isinstance(val, np.ndarray) else np.shape(val)
+
+
 def _stack_dicts(rows: list[dict[str, Any]]) -> dict[str, Array]:
     """Stack per-tick dicts of arrays; a key missing or mis-shaped in a tick is NaN there."""
     shapes: dict[str, tuple[int, ...]] = {}
     for row in rows:
         for k, val in row.items():
-            shapes.setdefault(k, np.shape(val))
+            if k not in shapes:
+                shapes[k] = _shape(val)
     out: dict[str, Array] = {}
     for k, shape in shapes.items():
+        vals = [row.get(k) for row in rows]
+        if all(v is not None and _shape(v) == shape for v in vals):
+            out[k] = np.array(vals, dtype=float).reshape((len(rows),) + shape)
+            continue
         arr = np.full((len(rows),) + shape, np.nan)
-        for i, row in enumerate(rows):
-            val = row.get(k)
-            if val is not None and np.shape(val) == shape:
+        for i, val in enumerate(vals):
+            if val is not None and _shape(val) == shape:
                 arr[i] = val
         out[k] = arr
     return out
