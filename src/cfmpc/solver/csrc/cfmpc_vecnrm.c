@@ -8,9 +8,10 @@
  * This library defines the same exported symbol. The dynamic linker resolves HPIPM's and
  * acados' references to the first definition in their lookup scope, and this library comes
  * before libblasfeo.so there (it is loaded first and lists libblasfeo.so as a dependency),
- * so every call lands here. The result is bit-identical to BLASFEO's: max_i |x_i| (exact
- * in floating point, whatever the order), 0 for m <= 0, and the canonical quiet NaN when
- * any element is NaN (BLASFEO's fmax loop skips NaNs and flags them, then returns NaN).
+ * so every call lands here (were a libblasfeo loaded earlier with RTLD_GLOBAL, it would come
+ * first and BLASFEO's own loop would run: same results, slower). The result is
+ * bit-identical to BLASFEO's: max_i |x_i| (exact in floating point, whatever the order), 0
+ * for m <= 0, and the canonical quiet NaN when any element is NaN (BLASFEO's fmax loop skips NaNs and flags them, then returns NaN).
  * tests/solver/test_vecnrm.py compares the two on random, signed-zero, infinite and NaN
  * inputs, and checks that HPIPM's calls resolve here. */
 #include <math.h>
