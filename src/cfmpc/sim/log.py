@@ -198,7 +198,11 @@ def json_safe(obj: Any) -> Any:
 
 
 def _shape(val: Any) -> tuple[int, ...]:
-    return val.shape if isinstance(val, np.ndarray) else np.shape(val)
+    if isinstance(val, np.ndarray):
+        return val.shape
+    if isinstance(val, float | int):
+        return ()
+    return np.shape(val)
 
 
 def _stack_dicts(rows: list[dict[str, Any]]) -> dict[str, Array]:
