@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from toy_problems import PARAMS, X0, max_error, two_phase_toy
@@ -265,13 +267,41 @@ def test_full_weight_blocks(toy, cache_dir):
     data.set_params("t", [0.8])
     data.set_weight("a", "track", block, full=True)
     ref = solve_ipopt(toy, X0, data)
-    with make(toy, PLAIN, cache_dir) as s:
+    with make(toy, dataclasses.replace(PLAIN, cost_form="nls"), cache_dir) as s:
         s.data.set_weight("a", "track", block, full=True)
         res = s.solve()
         assert res.status == 0 and max_error(res, ref) < 1e-6
         s.data.set_weight("a", "track", [10.0, 5.0])  # back to diagonal: same as the default
         back = s.solve()
     assert max_error(back, ipopt(toy)) < 1e-6
+    with make(toy, PLAIN, cache_dir) as s:  # the external cost form takes diagonals only
+        s.data.set_weight("a", "track", block, full=True)
+        with pytest.raises(SolverError, match="cost_form = 'nls'"):
+            s.solve()
+
+
+@pytest.mark.parametrize("kw", [{}, dict(hpipm_mode="SPEED_ABS", qp_warm_start=2)],
+                         ids=["defaults", "speed_abs"])
+def test_external_cost_form_equals_nls(toy, cache_dir, kw):
+    """The external cost form (yref, w in the parameters, the Gauss-Newton Hessian from
+    CasADi) gives the NLS form's iterates, QP Hessians and statistics, also with changed
+    weights and references."""
+    outs = {}
+    for form in ("nls", "external"):
+        opts = SolverOptions(**{**TIGHT, "max_iter": 4, **kw}, cost_form=form)
+        with make(toy, opts, cache_dir) as s:
+            first = s.solve()
+            s.data.set_weight("a", "track", [7.0, 2.0])
+            s.data.set_yref("a", "track", [0.3, -0.2])
+            second = s.solve()
+            hess = [s.qp_hessian(i) for i in range(len(toy.stages))]
+        outs[form] = (first, second, hess)
+    for a, b in zip(outs["nls"][:2], outs["external"][:2], strict=True):
+        assert max_error(a, b) < 1e-10
+        assert a.sqp_iter == b.sqp_iter and a.qp_iter == b.qp_iter
+        assert abs(a.cost - b.cost) <= 1e-12 * max(1.0, abs(a.cost))
+    for ha, hb in zip(outs["nls"][2], outs["external"][2], strict=True):
+        np.testing.assert_allclose(hb, ha, rtol=1e-12, atol=1e-12)
 
 
 def _qp_warm_starts(res):

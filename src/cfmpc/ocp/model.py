@@ -528,7 +528,7 @@ class StageModel:
         return np.concatenate(parts + [np.zeros(0, dtype=int)]).astype(int)
 
     # ------------------------------------------------------------------ functions
-    def functions(self, prefix: str = "") -> dict[str, ca.Function]:
+    def functions(self, prefix: str = "", cost_form: str = "nls") -> dict[str, ca.Function]:
         """CasADi functions in acados' calling convention (p is the last input, z is empty).
 
         dyn_fun (x,u,p)->phi; dyn_fun_jac (x,u,p)->(phi, (dphi/d[u;x])^T);
@@ -538,12 +538,28 @@ class StageModel:
         linear rows at x = 0, u = 0, and the linear rows' dense C (ng x nx), D (ng x nu).
         dyn_* are omitted without dynamics (terminal), h_* without nonlinear rows; y_* and
         bnd_fun always exist.
+
+        cost_form "external" (acados' EXTERNAL cost; the same cost, gradient and Gauss-Newton
+        Hessian as "nls", the Hessian J^T diag(w) J built with J's sparsity): every function
+        but bnd_fun takes pe = [p; yref; w] (np + 2 ny) in place of p, and the y_* slots hold
+        y_fun (x,u,z,pe)->f = 0.5 sum w (y - yref)^2 and y_fun_jac (x,u,z,pe)->(f,
+        df/d[u;x], J^T diag(w) J, d2f/dz2, d2f/dz d[u;x]), acados' ext_cost_fun and
+        ext_cost_fun_jac_hess.
         """
+        if cost_form not in ("nls", "external"):
+            raise ProblemError(f"model '{self.name}': cost_form must be 'nls' or 'external', "
+                               f"got {cost_form!r}")
         x, u, p = self.x, self.u, self.p
         z = self._empty()
         ux = ca.vertcat(u, x)
         name = prefix + self.name
         out: dict[str, ca.Function] = {}
+        ny = self.y_layout.size
+        if cost_form == "external":
+            pe = ca.SX.sym("pe", self.np + 2 * ny)
+            p_of_pe = pe[: self.np]
+        else:
+            pe = p
 
         def make(kind: str, inputs: list, names: list[str], outputs: list, onames: list[str]):
             fname = f"{name}_{kind}"
@@ -556,29 +572,56 @@ class StageModel:
                     "depend on this model's x, u and p"
                 ) from None
 
+        def in_pe(exprs: list) -> list:
+            """The expressions of p rewritten in pe (external cost form)."""
+            if pe is p:
+                return exprs
+            return ca.substitute(exprs, [p], [p_of_pe])
+
         if self._dynamics is not None:
             phi = self._dynamics.expr
             jac_t = ca.jacobian(phi, ux).T
-            make("dyn_fun", [x, u, p], ["x", "u", "p"], [phi], ["phi"])
-            make("dyn_fun_jac", [x, u, p], ["x", "u", "p"], [phi, jac_t], ["phi", "jac_ux_t"])
-        # always present: acados' NLS cost module evaluates them even for ny = 0
+            phi, jac_t = in_pe([phi, jac_t])
+            make("dyn_fun", [x, u, pe], ["x", "u", "p"], [phi], ["phi"])
+            make("dyn_fun_jac", [x, u, pe], ["x", "u", "p"], [phi, jac_t], ["phi", "jac_ux_t"])
+        # always present: acados' cost modules evaluate them even for ny = 0
         y = self.y_expr()
-        make("y_fun", [x, u, z, p], ["x", "u", "z", "p"], [y], ["y"])
-        make(
-            "y_fun_jac",
-            [x, u, z, p],
-            ["x", "u", "z", "p"],
-            [y, ca.jacobian(y, ux).T, ca.jacobian(y, z)],
-            ["y", "jac_ux_t", "jac_z"],
-        )
-        if self.blocks_of("nonlinear"):
-            h = self.kind_expr("nonlinear")
-            make("h_fun", [x, u, z, p], ["x", "u", "z", "p"], [h], ["h"])
+        if cost_form == "nls":
+            make("y_fun", [x, u, z, p], ["x", "u", "z", "p"], [y], ["y"])
             make(
-                "h_fun_jac",
+                "y_fun_jac",
                 [x, u, z, p],
                 ["x", "u", "z", "p"],
-                [h, ca.jacobian(h, ux).T, ca.jacobian(h, z).T],
+                [y, ca.jacobian(y, ux).T, ca.jacobian(y, z)],
+                ["y", "jac_ux_t", "jac_z"],
+            )
+        else:
+            jac = ca.jacobian(y, ux)
+            y, jac = in_pe([y, jac])
+            yref, w = pe[self.np:self.np + ny], pe[self.np + ny:]
+            r = y - yref
+            f = 0.5 * ca.sum1(w * r * r) if ny else ca.SX(1, 1)
+            grad = ca.mtimes(jac.T, w * r) if ny else ca.SX(ux.numel(), 1)
+            # J^T diag(w) J, with the sparsity of J (rows scaled, then one sparse product)
+            hess = ca.mtimes(jac.T, ca.mtimes(ca.diag(w), jac)) if ny else ca.SX(ux.numel(),
+                                                                                   ux.numel())
+            make("y_fun", [x, u, z, pe], ["x", "u", "z", "p"], [f], ["f"])
+            make(
+                "y_fun_jac",
+                [x, u, z, pe],
+                ["x", "u", "z", "p"],
+                [f, grad, hess, ca.SX(0, 0), ca.SX(0, ux.numel())],
+                ["f", "grad_ux", "hess_ux", "hess_z", "hess_z_ux"],
+            )
+        if self.blocks_of("nonlinear"):
+            h = self.kind_expr("nonlinear")
+            h, h_jac_t = in_pe([h, ca.jacobian(h, ux).T])
+            make("h_fun", [x, u, z, pe], ["x", "u", "z", "p"], [h], ["h"])
+            make(
+                "h_fun_jac",
+                [x, u, z, pe],
+                ["x", "u", "z", "p"],
+                [h, h_jac_t, ca.jacobian(h, z).T],
                 ["h", "jac_ux_t", "jac_z_t"],
             )
         def at_zero(e: Any) -> Any:

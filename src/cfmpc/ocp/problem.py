@@ -166,7 +166,7 @@ class Problem:
             self._groups[ph.label] = (start, ph.n_stages, ph.model)
             start += ph.n_stages
         self._groups[self.terminal_name] = (start, 1, terminal)
-        self._functions: dict[str, dict[str, ca.Function]] | None = None
+        self._functions: dict[str, dict[str, dict[str, ca.Function]]] = {}
         self._ipopt_cache: dict[Any, Any] = {}
 
     def _check_phases(self, pre: str) -> None:
@@ -244,13 +244,16 @@ class Problem:
                 f"problem '{self.name}': no phase '{name}' (phases: {list(self._groups)})"
             ) from None
 
-    def functions(self) -> dict[str, dict[str, ca.Function]]:
-        """acados-convention CasADi functions per model name (built once, cached)."""
-        if self._functions is None:
-            self._functions = {
-                n: m.functions(prefix=f"{self.name}_") for n, m in self.models.items()
+    def functions(self, cost_form: str = "nls") -> dict[str, dict[str, ca.Function]]:
+        """acados-convention CasADi functions per model name (built once per cost form,
+        cached); cost_form: see :meth:`StageModel.functions`."""
+        cached = self._functions.get(cost_form)
+        if cached is None:
+            cached = self._functions[cost_form] = {
+                n: m.functions(prefix=f"{self.name}_", cost_form=cost_form)
+                for n, m in self.models.items()
             }
-        return self._functions
+        return cached
 
     def default_data(self) -> ProblemData:
         """Run-time data filled with the models' defaults."""

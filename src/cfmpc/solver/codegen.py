@@ -67,9 +67,11 @@ def _compiler_id(cc: str) -> str:
     return out.stdout.splitlines()[0] if out.stdout else cc
 
 
-def generate_c(problem: Problem) -> tuple[str, dict[str, tuple[str, ...]]]:
-    """The C source of all the problem's functions, and their symbol names per model."""
-    funs = problem.functions()
+def generate_c(problem: Problem, cost_form: str = "external"
+               ) -> tuple[str, dict[str, tuple[str, ...]]]:
+    """The C source of all the problem's functions (cost form: see
+    :meth:`cfmpc.ocp.StageModel.functions`), and their symbol names per model."""
+    funs = problem.functions(cost_form)
     cg = ca.CodeGenerator(f"cfmpc_{problem.name}.c", {"casadi_int": "int", "with_header": False})
     names: dict[str, tuple[str, ...]] = {}
     wrapped: list[str] = []
@@ -101,9 +103,11 @@ def build(
     *,
     cc: str = "gcc",
     cflags: tuple[str, ...] = DEFAULT_CFLAGS,
+    cost_form: str = "external",
 ) -> CompiledProblem:
-    """Generate, hash and (only when not cached) compile the problem's shared object."""
-    code, names = generate_c(problem)
+    """Generate, hash and (only when not cached) compile the problem's shared object
+    (cost_form: :attr:`cfmpc.solver.SolverOptions.cost_form`, part of the object)."""
+    code, names = generate_c(problem, cost_form)
     path, key, dt = _compile_cached(f"problem '{problem.name}'", problem.name, code, cache_dir,
                                     cc, cflags)
     return CompiledProblem(path, key, names, dt)

@@ -84,6 +84,11 @@ class SolverOptions(Section):
     mask_open_bounds: mask the infinite side of a bound out of the QP (HPIPM d_mask) instead
         of constraining it by its finite stand-in (the glue then drives the SQP, to leave the
         masked entries out of the NLP inequality residual).
+    cost_form: how acados gets the least-squares cost: "external" (acados' EXTERNAL cost with
+        the Gauss-Newton Hessian J^T W J generated with the residual Jacobian's sparsity;
+        yref and the diagonal W travel in the stage parameters; a full W is not possible) or
+        "nls" (acados' NONLINEAR_LS: acados forms J^T W J densely; any W). The same cost,
+        gradient and Hessian either way.
     one_sided_margin: acados v0.2.2 cannot take infinite bounds; the glue gives acados a
         finite stand-in for an infinite side, the other side -/+ one_sided_margin
         (+-one_sided_margin when both sides are open): a real, loose bound unless
@@ -130,6 +135,7 @@ class SolverOptions(Section):
     print_level: int = 0
     suppress_stdout: bool = True
     one_sided_margin: float = 1e3
+    cost_form: Literal["external", "nls"] = "external"
 
     # ------------------------------------------------------------------ checks
     def validate(self) -> None:

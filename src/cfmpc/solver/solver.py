@@ -158,7 +158,8 @@ class Solver:
         self.problem = problem
         self.options = options
         self._lib = _native.glue()
-        self.compiled = codegen.build(problem, cache_dir, cc=cc, cflags=cflags)
+        self.compiled = codegen.build(problem, cache_dir, cc=cc, cflags=cflags,
+                                      cost_form=options.cost_form)
         self.data: ProblemData = problem.default_data()
         self._tab = _native.tables()
         self._F = self._tab["fields"]
@@ -227,6 +228,7 @@ class Solver:
             "print_level": o.print_level,
             "suppress_stdout": int(o.suppress_stdout),
             "mask_bounds": int(o.mask_open_bounds),
+            "cost_external": int(o.cost_form == "external"),
         }
         vals_d = {
             "lm": o.levenberg_marquardt,
@@ -430,6 +432,10 @@ class Solver:
             ptr, n = arr.ctypes.data, arr.size
             self._send_cache[field] = (arr, ptr, n)
         rc = self._lib.cfmpc_set(self._h(), self._F[field], ptr, n)
+        if rc == -5:
+            raise SolverError(f"problem '{self.problem.name}': a full (non-diagonal) weight "
+                              "matrix W needs solver.cost_form = 'nls' (the external cost form "
+                              "takes the diagonal only)")
         if rc != 0:
             raise SolverError(f"problem '{self.problem.name}': setting '{field}' failed ({rc})")
 

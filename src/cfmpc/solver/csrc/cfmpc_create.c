@@ -84,7 +84,8 @@ static int find_casadi(cfmpc_solver *s, const char *name, const char *suffix, in
 static external_function_param_casadi *load_fun(cfmpc_solver *s, const char *name, int kind,
                                                 int stage, int nx1, char *err, int errlen)
 {
-    const int nx = DIM(s, nx, stage), nu = DIM(s, nu, stage), np = DIM(s, np, stage);
+    const int nx = DIM(s, nx, stage), nu = DIM(s, nu, stage), np = FUN_NP(s, stage);
+    const bool ext = s->iopt[IO_cost_external] != 0;
     casadi_syms c;
     if (find_casadi(s, name, "_cfmpc", stage, &c, err, errlen)) return NULL;
     casadi_fun_t fn = (casadi_fun_t)c.fn;
@@ -95,6 +96,7 @@ static external_function_param_casadi *load_fun(cfmpc_solver *s, const char *nam
     const int want_in = dyn ? 3 : 4;
     const int want_out = (kind == FUN_DYN || kind == FUN_Y || kind == FUN_H) ? 1
                          : (kind == FUN_DYN_JAC)                             ? 2
+                         : (kind == FUN_Y_JAC && ext)                        ? 5
                                                                              : 3;
     if (n_in() != want_in || n_out() != want_out) {
         cfmpc_set_err(err, errlen,
@@ -117,7 +119,9 @@ static external_function_param_casadi *load_fun(cfmpc_solver *s, const char *nam
                       name);
         return NULL;
     }
-    int rows0 = dyn ? nx1 : (kind == FUN_Y || kind == FUN_Y_JAC) ? DIM(s, ny, stage)
+    /* external cost: f (1 x 1), its gradient ((nu + nx) x 1, checked as the "jacobian") and
+     * the Hessian ((nu + nx) square) */
+    int rows0 = dyn ? nx1 : (kind == FUN_Y || kind == FUN_Y_JAC) ? (ext ? 1 : DIM(s, ny, stage))
                                                                  : DIM(s, nh, stage);
     if (sp_rows(spo(0)) != rows0 || sp_cols(spo(0)) != 1) {
         cfmpc_set_err(err, errlen, "stage %d: function '%s' returns %dx%d, expected %dx1",
@@ -127,6 +131,14 @@ static external_function_param_casadi *load_fun(cfmpc_solver *s, const char *nam
     if (want_out > 1 && (sp_rows(spo(1)) != nu + nx || sp_cols(spo(1)) != rows0)) {
         cfmpc_set_err(err, errlen, "stage %d: function '%s' jacobian is %dx%d, expected %dx%d",
                       stage, name, sp_rows(spo(1)), sp_cols(spo(1)), nu + nx, rows0);
+        return NULL;
+    }
+    if (ext && kind == FUN_Y_JAC &&
+        (sp_rows(spo(2)) != nu + nx || sp_cols(spo(2)) != nu + nx || sp_rows(spo(3)) != 0 ||
+         sp_cols(spo(4)) != nu + nx)) {
+        cfmpc_set_err(err, errlen, "stage %d: external cost '%s' has a Hessian of %dx%d, "
+                      "expected %dx%d", stage, name, sp_rows(spo(2)), sp_cols(spo(2)),
+                      nu + nx, nu + nx);
         return NULL;
     }
     external_function_param_casadi *f = calloc(1, sizeof *f);
@@ -142,6 +154,17 @@ static external_function_param_casadi *load_fun(cfmpc_solver *s, const char *nam
     f->casadi_n_out = n_out;
     external_function_param_casadi_create(f, np);
     return f;
+}
+
+/* The parameter buffer the functions of stage i share (share_params): p, then with the
+ * external cost yref and w (FUN_NP doubles); NULL when the stage has no parameters. */
+double *cfmpc_stage_params(cfmpc_solver *s, int i)
+{
+    for (int k = 0; k < FUN_COUNT; k++) {
+        external_function_param_casadi *f = s->fun[i * FUN_COUNT + k];
+        if (f && f->np > 0) return f->args[f->in_num - 1];
+    }
+    return NULL;
 }
 
 /* Points the parameter input of every function of a stage at the first one's, so that one
@@ -345,7 +368,7 @@ static int create_plan_and_dims(cfmpc_solver *s)
     s->plan->ocp_qp_solver_plan.qp_solver = PARTIAL_CONDENSING_HPIPM;
     s->plan->regularization = s->iopt[IO_regularize] == 1 ? PROJECT : NO_REGULARIZE;
     for (int i = 0; i <= N; i++) {
-        s->plan->nlp_cost[i] = NONLINEAR_LS;
+        s->plan->nlp_cost[i] = s->iopt[IO_cost_external] ? EXTERNAL : NONLINEAR_LS;
         s->plan->nlp_constraints[i] = BGH;
     }
     for (int i = 0; i < N; i++) {
@@ -375,7 +398,8 @@ static int create_plan_and_dims(cfmpc_solver *s)
     static const int cdims[] = {DIM_nbx, DIM_nbu, DIM_ng, DIM_nh,
                                 DIM_nsbx, DIM_nsbu, DIM_nsg, DIM_nsh};
     for (int i = 0; i <= N; i++) {
-        ocp_nlp_dims_set_cost(s->config, s->dims, i, "ny", &DIM(s, ny, i));
+        if (!s->iopt[IO_cost_external])
+            ocp_nlp_dims_set_cost(s->config, s->dims, i, "ny", &DIM(s, ny, i));
         for (int k = 0; k < 8; k++)
             ocp_nlp_dims_set_constraints(s->config, s->dims, i, cnames[k], &s->dim[cdims[k]][i]);
     }
@@ -447,8 +471,14 @@ static int set_model(cfmpc_solver *s)
             ocp_nlp_dynamics_model_set(s->config, s->dims, s->in, i, "disc_dyn_fun_jac",
                                        f[FUN_DYN_JAC]);
         }
-        ocp_nlp_cost_model_set(s->config, s->dims, s->in, i, "nls_y_fun", f[FUN_Y]);
-        ocp_nlp_cost_model_set(s->config, s->dims, s->in, i, "nls_y_fun_jac", f[FUN_Y_JAC]);
+        if (s->iopt[IO_cost_external]) {
+            ocp_nlp_cost_model_set(s->config, s->dims, s->in, i, "ext_cost_fun", f[FUN_Y]);
+            ocp_nlp_cost_model_set(s->config, s->dims, s->in, i, "ext_cost_fun_jac_hess",
+                                   f[FUN_Y_JAC]);
+        } else {
+            ocp_nlp_cost_model_set(s->config, s->dims, s->in, i, "nls_y_fun", f[FUN_Y]);
+            ocp_nlp_cost_model_set(s->config, s->dims, s->in, i, "nls_y_fun_jac", f[FUN_Y_JAC]);
+        }
         if (DIM(s, nh, i) > 0) {
             ocp_nlp_constraints_model_set(s->config, s->dims, s->in, i, "nl_constr_h_fun",
                                           f[FUN_H]);
@@ -456,7 +486,14 @@ static int set_model(cfmpc_solver *s)
                                           f[FUN_H_JAC]);
         }
         int ny = DIM(s, ny, i);
-        if (ny > 0) {
+        if (s->iopt[IO_cost_external]) {
+            /* yref = 0, w = 1 in the parameter tail (shared by the stage's functions) */
+            double *pe = cfmpc_stage_params(s, i);
+            if (pe) {
+                for (int j = 0; j < ny; j++) pe[DIM(s, np, i) + j] = 0.0;
+                for (int j = 0; j < ny; j++) pe[DIM(s, np, i) + ny + j] = 1.0;
+            }
+        } else if (ny > 0) {
             memset(s->scratch, 0, sizeof(double) * (size_t)(ny * ny));
             for (int j = 0; j < ny; j++) s->scratch[j * ny + j] = 1.0;
             ocp_nlp_cost_model_set(s->config, s->dims, s->in, i, "W", s->scratch);

@@ -66,7 +66,8 @@ static int pair_len(const cfmpc_solver *s, int pair, int i)
 }
 
 /* Sets one field on every stage from a concatenated array.
- * Returns 0, or -1 (unknown field / bad pointer) / -2 (wrong length). */
+ * Returns 0, or -1 (unknown field / bad pointer) / -2 (wrong length) / -5 (a full W with the
+ * external cost form). */
 int cfmpc_set(cfmpc_solver *s, int field, const double *data, long n)
 {
     if (!s || !data) return -1;
@@ -94,7 +95,11 @@ int cfmpc_set(cfmpc_solver *s, int field, const double *data, long n)
         switch (field) {
             case F_p: {
                 int np = DIM(s, np, i);
-                if (np > 0) {
+                if (np > 0 && s->iopt[IO_cost_external]) {
+                    /* the shared buffer is longer than p (yref, w follow): copy p only */
+                    double *pe = cfmpc_stage_params(s, i);
+                    if (pe) memcpy(pe, ptr, sizeof(double) * (size_t)np);
+                } else if (np > 0) {
                     /* the stage's functions share one parameter buffer (share_params), except
                      * one whose np differed: each distinct buffer is set once */
                     const double *seen = NULL;
@@ -111,10 +116,16 @@ int cfmpc_set(cfmpc_solver *s, int field, const double *data, long n)
                 break;
             }
             case F_yref:
-                if (ny) ocp_nlp_cost_model_set(c, d, s->in, i, "yref", v);
+                if (ny && s->iopt[IO_cost_external]) {
+                    double *pe = cfmpc_stage_params(s, i);
+                    if (pe) memcpy(pe + DIM(s, np, i), ptr, sizeof(double) * (size_t)ny);
+                } else if (ny) {
+                    ocp_nlp_cost_model_set(c, d, s->in, i, "yref", v);
+                }
                 ptr += ny;
                 break;
             case F_W:
+                if (s->iopt[IO_cost_external]) return -5; /* a full W needs the NLS cost */
                 if (ny) ocp_nlp_cost_model_set(c, d, s->in, i, "W", v);
                 ptr += (long)ny * ny;
                 break;
@@ -153,7 +164,10 @@ int cfmpc_set_w_diag(cfmpc_solver *s, const double *w, long n)
     const double *ptr = w;
     for (int i = 0; i <= s->N; i++) {
         int ny = DIM(s, ny, i);
-        if (ny) {
+        if (ny && s->iopt[IO_cost_external]) {
+            double *pe = cfmpc_stage_params(s, i);
+            if (pe) memcpy(pe + DIM(s, np, i) + ny, ptr, sizeof(double) * (size_t)ny);
+        } else if (ny) {
             memset(s->scratch, 0, sizeof(double) * (size_t)(ny * ny));
             for (int j = 0; j < ny; j++) s->scratch[j * ny + j] = ptr[j];
             ocp_nlp_cost_model_set(s->config, s->dims, s->in, i, "W", s->scratch);

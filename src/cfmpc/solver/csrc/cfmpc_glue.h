@@ -33,7 +33,8 @@
     X(qp_iter_max)                                                                             \
     X(print_level)                                                                             \
     X(suppress_stdout)                                                                         \
-    X(mask_bounds)         /* 1: infinite sides are masked out of the QP; 0: stand-ins only */
+    X(mask_bounds)         /* 1: infinite sides are masked out of the QP; 0: stand-ins only */ \
+    X(cost_external)       /* 1: EXTERNAL cost, yref and w in the parameters; 0: NLS */
 
 /* Floating-point options (Python: SolverOptions -> dopt). */
 #define CFMPC_DBL_OPTIONS(X)                                                                   \
@@ -149,9 +150,13 @@ typedef struct cfmpc_solver {
 } cfmpc_solver;
 
 #define DIM(s, name, i) ((s)->dim[DIM_##name][i])
+/* Parameter size of stage i's generated functions: p, and with the external cost form
+ * (cost_external) yref and the diagonal of W after it. */
+#define FUN_NP(s, i) (DIM(s, np, i) + ((s)->iopt[IO_cost_external] ? 2 * DIM(s, ny, i) : 0))
 
 /* cfmpc_create.c */
 void cfmpc_solver_destroy(cfmpc_solver *s);
+double *cfmpc_stage_params(cfmpc_solver *s, int i);
 void cfmpc_set_err(char *err, int len, const char *fmt, ...);
 void *cfmpc_nlp_opts(cfmpc_solver *s);
 ocp_nlp_memory *cfmpc_nlp_mem(cfmpc_solver *s);
