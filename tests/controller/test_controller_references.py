@@ -117,11 +117,9 @@ def test_compiled_references_equal_their_casadi_expressions(parts):
     rng = np.random.default_rng(7)
     q, v = _random_state(robot, rng)
     parts.lin.update(q, v)
-    ref = tb.sampler.sample(0.3)
     tb.velocity_offset = np.array([0.02, -0.01])
-    args = [q, v, *parts.lin.jc, *parts.lin.sole_rot, ref.t, ref.contact, ref.swing_phase,
-            ref.foot_height, ref.foot_vz, ref.time_to_touchdown, ref.base_vel, ref.base_height,
-            ref.base_xy, ref.base_yaw, tb.velocity_offset]
+    args = [q, v, *parts.lin.jc, *parts.lin.sole_rot, *tb.sampler.commanded(0.3),
+            tb.velocity_offset]
     compiled = tb._compiled(*args)
     expected = tb.function(*[np.asarray(a, float).ravel() for a in args])
     assert len(compiled) == len(expected) == len(TICK_OUTPUTS)
@@ -164,3 +162,38 @@ def test_foot_yaw_reference_turns_the_base_over_the_stance_foot(heron, heron_kin
     straight, _ = make_parts(heron, load_config(), heron_kin).tick(0.25, heron.q_stand,
                                                                    np.zeros(heron.nv))
     np.testing.assert_array_equal(straight.foot_yaw_ref, 0.0)
+
+
+@pytest.mark.parametrize("kind", ["walk", "stand"])
+def test_compiled_gait_schedule_equals_the_numpy_sampler(heron, heron_kin, kind):
+    """The schedule inside the compiled tick function (contact, approach; and through the
+    swing references) equals HorizonSampler.sample at every tick time of 3 s, including the
+    event instants (t0 + k dt hits every lift-off and touchdown)."""
+    cfg = load_config().replace_dotted({"gait.kind": kind})
+    p = make_parts(heron, cfg, heron_kin)
+    tb = p.references
+    q, v = heron.q_stand, np.zeros(heron.nv)
+    p.lin.update(q, v)
+    for t in np.round(np.arange(0.0, 3.0, 0.005), 12):
+        tick = tb.tick(float(t), q, v, p.lin.jc, p.lin.sole_rot)
+        ref = tb.sampler.sample(float(t))
+        np.testing.assert_array_equal(tick.contact, ref.contact, err_msg=f"t = {t}")
+        np.testing.assert_array_equal(tick.approach, ref.approach, err_msg=f"t = {t}")
+        sym = {k: np.asarray(e) for k, e in
+               zip(("contact", "approach", "swing_phase", "foot_height", "foot_vz",
+                    "time_to_touchdown"), _gait_values(tb, ref.t), strict=True)}
+        for name in ("swing_phase", "foot_height", "foot_vz", "time_to_touchdown"):
+            np.testing.assert_array_equal(sym[name], getattr(ref, name),
+                                          err_msg=f"{name}, t = {t}")
+
+
+def _gait_values(tb, t_nodes):
+    """The symbolic schedule evaluated at node times (CasADi's own evaluation)."""
+    import casadi as ca
+
+    t = ca.SX.sym("t", t_nodes.size)
+    out = tb.sampler.sample_sx(t)
+    names = ("contact", "approach", "swing_phase", "foot_height", "foot_vz",
+             "time_to_touchdown")
+    f = ca.Function("g", [t], [out[k] for k in names])
+    return [np.asarray(f(t_nodes)[i]) for i in range(len(names))]

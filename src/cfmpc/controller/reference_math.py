@@ -9,6 +9,7 @@ a :class:`~cfmpc.controller.references.Tick`. Array shapes are numpy's (C order,
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -24,18 +25,21 @@ from cfmpc.kinematics import (
 from cfmpc.ocp.terms.base import tick_field_shape
 from cfmpc.solver.compiled import sx_array, sx_flat
 
-__all__ = ["ReferenceConstants", "TICK_INPUTS", "TICK_OUTPUTS", "tick_function",
+__all__ = ["ReferenceConstants", "TICK_INPUTS", "TICK_OUTPUTS", "GAIT_FIELDS", "tick_function",
            "swing_xy_shape"]
 
 SIDES = ("left", "right")
 
 #: Inputs of the tick function, in order: name -> shape key (see _shapes).
 TICK_INPUTS = ("q0", "v0", "jc_left", "jc_right", "sole_rot_left", "sole_rot_right", "t",
-               "contact", "swing_phase", "foot_height", "foot_vz", "time_to_touchdown",
                "base_vel", "base_height", "base_xy", "base_yaw", "velocity_offset")
+#: The gait schedule's quantities at the node times t, computed inside the function
+#: (HorizonSampler.sample_sx): name -> the (n1, 2) entries it provides.
+GAIT_FIELDS = ("contact", "approach", "swing_phase", "foot_height", "foot_vz",
+               "time_to_touchdown")
 #: Outputs, in order (the Tick fields of the same names).
-TICK_OUTPUTS = ("pose", "vel_ref", "held_vals", "foot_height_ref", "joint_pos_ref",
-                "joint_vel_ref", "foot_vel_ref", "foot_pos_ref", "foot_yaw_ref")
+TICK_OUTPUTS = ("contact", "approach", "pose", "vel_ref", "held_vals", "foot_height_ref",
+                "joint_pos_ref", "joint_vel_ref", "foot_vel_ref", "foot_pos_ref", "foot_yaw_ref")
 
 
 def swing_xy_shape(s):
@@ -81,9 +85,8 @@ def _shapes(c: ReferenceConstants) -> dict[str, tuple[int, ...]]:
     """Input shapes, and the outputs' from the tick fields the term writers read."""
     n1 = c.n1
     out = {"q0": (c.nq,), "v0": (c.nv,), "jc_left": (6, c.nv), "jc_right": (6, c.nv),
-           "sole_rot_left": (3, 3), "sole_rot_right": (3, 3), "t": (n1,), "contact": (n1, 2),
-           "swing_phase": (n1, 2), "foot_height": (n1, 2), "foot_vz": (n1, 2),
-           "time_to_touchdown": (n1, 2), "base_vel": (n1, 6), "base_height": (n1,),
+           "sole_rot_left": (3, 3), "sole_rot_right": (3, 3), "t": (n1,),
+           "base_vel": (n1, 6), "base_height": (n1,),
            "base_xy": (n1, 2), "base_yaw": (n1,), "velocity_offset": (2,)}
     for name in TICK_OUTPUTS:
         out[name] = tick_field_shape(name, n1, c.n_wb + 1, c.nv - 6)
@@ -100,15 +103,20 @@ def _atan2_tilt(R) -> tuple[ca.SX, ca.SX]:
             ca.atan2(-R[2, 0], ca.sqrt(R[2, 1] ** 2 + R[2, 2] ** 2)))
 
 
-def tick_function(kin: SymbolicKinematics, c: ReferenceConstants
+def tick_function(kin: SymbolicKinematics, c: ReferenceConstants,
+                  gait: Callable[[ca.SX], dict[str, ca.SX]]
                   ) -> tuple[ca.Function, list[tuple[int, ...]], list[tuple[int, ...]]]:
-    """(the function, its input shapes, its output shapes) of the tick references."""
+    """(the function, its input shapes, its output shapes) of the tick references; gait: the
+    schedule's quantities (:data:`GAIT_FIELDS`) at symbolic node times (n1 x 1)."""
     shapes = _shapes(c)
     syms, m = [], {}
     for name in TICK_INPUTS:
         s, mat = sx_array(name, shapes[name])
         syms.append(s)
         m[name] = mat
+    sampled = gait(m["t"])
+    for name in GAIT_FIELDS:
+        m[name] = sampled[name]
     n1, rows, n_wb = c.n1, c.n_wb + 1, c.n_wb
     q0, v0 = m["q0"], m["v0"]
     contact = m["contact"]
@@ -211,7 +219,8 @@ def tick_function(kin: SymbolicKinematics, c: ReferenceConstants
         for a, col in enumerate(cols):
             joint_vel[:, col] = sol[:, a]
 
-    outs = {"pose": pose, "vel_ref": vel_ref, "held_vals": held_vals,
+    outs = {"contact": m["contact"], "approach": m["approach"],
+            "pose": pose, "vel_ref": vel_ref, "held_vals": held_vals,
             "foot_height_ref": m["foot_height"] + ca.horzcat(held_vals[:, 0], held_vals[:, 3]),
             "joint_pos_ref": ca.DM(c.q_stand_joints) - q0[7:],
             "joint_vel_ref": joint_vel[:, 6:], "foot_vel_ref": foot_vel, "foot_pos_ref": foot_pos,

@@ -12,7 +12,7 @@ mid-stance and moves with the gait; stance feet hold the support surface of node
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -38,8 +38,9 @@ SIDES = ("left", "right")
 class Tick:
     """The quantities the term writers read for one tick (rows: horizon gait rows 0..n).
 
-    t (s), q0, v0 (Pinocchio state); gait: the sampled GaitReference; contact, approach
-    (n+1, 2) bool; pose, vel_ref (n+1, 6): base pose residual and base-frame velocity
+    t (s), q0, v0 (Pinocchio state); gait: the GaitReference of t (sampled in numpy on first
+    access; the tick's own schedule values come from the compiled function); contact,
+    approach (n+1, 2) bool; pose, vel_ref (n+1, 6): base pose residual and base-frame velocity
     references; foot_height_ref (n+1, 2) (m); held_vals (n+1, 6): held support height,
     roll, pitch of each foot (0 where not held); joint_pos_ref (nj,); joint_vel_ref (n_wb+1,
     nj); foot_vel_ref (n_wb+1, 6) world sole velocities (m/s); foot_pos_ref (n+1, 4): SRB foot
@@ -50,7 +51,7 @@ class Tick:
     t: float
     q0: np.ndarray
     v0: np.ndarray
-    gait: GaitReference
+    sampler: HorizonSampler = field(repr=False)
     contact: np.ndarray
     approach: np.ndarray
     pose: np.ndarray
@@ -65,11 +66,16 @@ class Tick:
     h_max: float
     fz_max: float
 
+    @property
+    def gait(self) -> GaitReference:
+        """The sampled GaitReference of this tick's time (numpy; not used by the tick)."""
+        return self.sampler.sample(self.t)
+
 
 class References:
-    """Computes a :class:`Tick` from the measured state: the gait sampled in numpy, then one
-    call of the compiled reference function (:mod:`cfmpc.controller.reference_math`) for
-    every array of the horizon's nodes.
+    """Computes a :class:`Tick` from the measured state: one call of the compiled reference
+    function (:mod:`cfmpc.controller.reference_math`) for every array of the horizon's nodes,
+    the gait schedule at the node times included (HorizonSampler.sample_sx).
 
     What the robot and the gait fix (nominal foot placement, leg joint columns, gait timing)
     is a constant of the compiled function; the command, the integral action's
@@ -109,7 +115,7 @@ class References:
             leg_cols=(leg_cols[0], leg_cols[1]), ground_height=ctl.support_depth_max,
             ground_angle=ctl.support_tilt_max, touch_height=ctl.touch_height)
         kin = kin or SymbolicKinematics.from_robot(robot)
-        self.function, ins, outs = tick_function(kin, self.constants)
+        self.function, ins, outs = tick_function(kin, self.constants, self.sampler.sample_sx)
         self._compiled = CompiledFunction(self.function, ins, outs, cache_dir)
 
     def tick(self, t: float, q0: np.ndarray, v0: np.ndarray, jc: list[np.ndarray],
@@ -139,10 +145,11 @@ class References:
         support_tilt_max; 0 for a sole above controller.touch_height; holding the pose of q0
         would leave an uncontrollable violation on every stance row); after a touchdown in
         the horizon the targets are the flat ground, 0."""
-        ref = self.sampler.sample(t)
+        nodes, base_vel, base_height, base_xy, base_yaw = self.sampler.commanded(t)
         out = dict(zip(TICK_OUTPUTS, self._compiled(
-            q0, v0, jc[0], jc[1], sole_rot[0], sole_rot[1], ref.t, ref.contact,
-            ref.swing_phase, ref.foot_height, ref.foot_vz, ref.time_to_touchdown, ref.base_vel,
-            ref.base_height, ref.base_xy, ref.base_yaw, self.velocity_offset), strict=True))
-        return Tick(t=t, q0=q0, v0=v0, gait=ref, contact=ref.contact, approach=ref.approach,
-                    h_max=self._h_max, fz_max=self._fz_max, **out)
+            q0, v0, jc[0], jc[1], sole_rot[0], sole_rot[1], nodes, base_vel, base_height,
+            base_xy, base_yaw, self.velocity_offset), strict=True))
+        out["contact"] = out["contact"] > 0.5
+        out["approach"] = out["approach"] > 0.5
+        return Tick(t=t, q0=q0, v0=v0, sampler=self.sampler, h_max=self._h_max,
+                    fz_max=self._fz_max, **out)

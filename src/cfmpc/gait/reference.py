@@ -26,12 +26,13 @@ from __future__ import annotations
 import dataclasses
 import enum
 
+import casadi as ca
 import numpy as np
 
 from cfmpc.errors import ConfigError
 from cfmpc.gait.config import GaitConfig, HorizonConfig, TargetConfig
 from cfmpc.gait.schedule import EVENT_TOL, ContactSchedule
-from cfmpc.gait.swing import swing_arc
+from cfmpc.gait.swing import swing_arc, swing_arc_sx
 
 __all__ = ["NodeKind", "GaitReference", "HorizonSampler"]
 
@@ -171,6 +172,24 @@ class HorizonSampler:
     def node_times(self, t0: float) -> np.ndarray:
         """Absolute node times of a tick at ``t0`` (s), ``(n+1,)``."""
         return t0 + self._offsets
+
+    def commanded(self, t0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                            np.ndarray]:
+        """The node times of a tick at ``t0`` and the references the command fixes: (t,
+        base_vel, base_height, base_xy, base_yaw), as in :meth:`sample` (no schedule)."""
+        return (t0 + self._offsets, self._base_vel, self._base_height, self._base_xy,
+                self._base_yaw)
+
+    def sample_sx(self, t: ca.SX) -> dict[str, ca.SX]:
+        """The schedule part of :meth:`sample` for symbolic node times ``t`` ((n+1) x 1):
+        contact and approach (1.0 / 0.0), swing_phase, foot_height, foot_vz and
+        time_to_touchdown, each (n+1) x 2, the same operations as :meth:`sample`."""
+        contact, phase, ttd = self.schedule.state_sx(t)
+        h, vz = swing_arc_sx(phase, self.swing_height, self.schedule.swing_time)
+        wb = ca.DM(np.repeat(self._wb_rows.astype(float), 2, axis=1))
+        approach = ca.if_else(ttd <= self.approach_window, 1.0, 0.0) * wb * (1.0 - contact)
+        return {"contact": contact, "approach": approach, "swing_phase": phase,
+                "foot_height": h, "foot_vz": vz, "time_to_touchdown": ttd}
 
     def sample(self, t0: float) -> GaitReference:
         """All references for the tick at time ``t0`` (s)."""

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from typing import Literal
 
+import casadi as ca
 import numpy as np
 
 from cfmpc.gait.config import GaitConfig
@@ -124,6 +125,31 @@ class ContactSchedule:
         to_touchdown = np.where(swing, self.swing_time - tau0, to_liftoff + self.swing_time)
         since_liftoff = np.where(started, tau0, np.inf)
         return ScheduleState(~swing, phase, to_touchdown, since_liftoff)
+
+    def state_sx(self, t: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """:meth:`state` of a column of symbolic times ``t`` (n x 1): (contact as 1.0 / 0.0,
+        swing phase, time to touchdown), each n x 2, the same operations as :meth:`state`
+        (for u >= -EVENT_TOL, where it is used, C's fmod is numpy's mod)."""
+        n = t.shape[0]
+        cols: list[list[ca.SX]] = [[], [], []]
+        for foot in (LEFT, RIGHT):
+            if not self.walking:
+                cols[0].append(ca.SX.ones(n, 1))
+                cols[1].append(ca.SX.zeros(n, 1))
+                cols[2].append(ca.SX(ca.DM.inf(n, 1)))
+                continue
+            u = t - float(self._liftoff0[foot])
+            started = u >= -EVENT_TOL
+            tau = ca.fmod(u + EVENT_TOL, self.cycle_time) - EVENT_TOL
+            swing = ca.logic_and(started, tau < self.swing_time - EVENT_TOL)
+            tau0 = ca.fmax(tau, 0.0)
+            phase = ca.if_else(swing, ca.fmin(tau0 / self.swing_time, 1.0), 0.0)
+            to_liftoff = ca.if_else(started, self.cycle_time - tau0, -u)
+            to_touchdown = ca.if_else(swing, self.swing_time - tau0, to_liftoff + self.swing_time)
+            cols[0].append(ca.if_else(swing, 0.0, 1.0))
+            cols[1].append(phase)
+            cols[2].append(to_touchdown)
+        return tuple(ca.horzcat(*c) for c in cols)  # type: ignore[return-value]
 
     def contact(self, t: float | np.ndarray) -> np.ndarray:
         """Contact flags at times ``t`` (s): bool array ``(..., 2)`` (left, right)."""

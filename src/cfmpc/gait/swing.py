@@ -9,9 +9,10 @@ references vanish at lift-off and touchdown). With swing duration ``T``:
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 
-__all__ = ["swing_height", "swing_arc"]
+__all__ = ["swing_height", "swing_arc", "swing_arc_sx"]
 
 
 def swing_height(s: np.ndarray | float, clearance: float) -> np.ndarray:
@@ -30,6 +31,16 @@ def swing_arc(
     ``clearance``: apex height (m); ``swing_time``: swing duration (s).
     """
     s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+    b = s * (1.0 - s)
+    b2 = b * b
+    h = (64.0 * clearance) * b2 * b
+    vz = (192.0 * clearance / swing_time) * b2 * (1.0 - 2.0 * s)
+    return h, vz
+
+
+def swing_arc_sx(s: ca.SX, clearance: float, swing_time: float) -> tuple[ca.SX, ca.SX]:
+    """:func:`swing_arc` of a symbolic phase (the same operations)."""
+    s = ca.fmin(ca.fmax(s, 0.0), 1.0)
     b = s * (1.0 - s)
     b2 = b * b
     h = (64.0 * clearance) * b2 * b
