@@ -4,10 +4,10 @@ Records a walk with the configured controller (cfmpc.experiments.bench.record_st
 on a fresh controller, replays its states and times each part of Controller.step separately
 (medians over the replayed ticks, microseconds):
 
-  integral action, stage parameters (Linearization.update), gait sampling, references (the
-  compiled tick function), term writing, x0, warm start (time shift, re-chart, set_iterate),
-  the solver's sends (flush), the C solve (acados' own time and the glue beyond it) and, for
-  comparison, the whole step.
+  integral action, stage parameters (Linearization.update), references (the compiled tick
+  function, the gait schedule included), term writing, x0, warm start (time shift, re-chart,
+  set_iterate), the solver's sends (flush), the C solve (acados' own time and the glue
+  beyond it) and, for comparison, the whole step.
 
 Each part is timed on its own call after the tick's real step has run (with the same
 inputs; the integral action's offset is restored after its timed call), so the solver state
@@ -64,8 +64,8 @@ def main() -> None:
             timed("integral action", ctl._integrate_velocity, q, v)
             refs.velocity_offset = offset  # the timed call must not add a second update
             wb, srb = timed("stage parameters", lin.update, q, v)
-            timed("gait sampling", refs.sampler.sample, t)
-            tick = timed("references (incl. gait)", refs.tick, t, q, v, lin.jc, lin.sole_rot)
+            tick = timed("references (compiled, gait included)", refs.tick, t, q, v, lin.jc,
+                         lin.sole_rot)
             timed("term writing", writer.write, ctl.data, tick, wb, srb)
             timed("x0", solver.data.set_x0, ctl._x0)
             xg, ug = timed("warm start: time shift", ctl._time_shifted, t)
