@@ -177,7 +177,7 @@ class HorizonSampler:
                                             np.ndarray]:
         """The node times of a tick at ``t0`` and the references the command fixes: (t,
         base_vel, base_height, base_xy, base_yaw), as in :meth:`sample` (no schedule)."""
-        return (t0 + self._offsets, self._base_vel, self._base_height, self._base_xy,
+        return (self.node_times(t0), self._base_vel, self._base_height, self._base_xy,
                 self._base_yaw)
 
     def sample_sx(self, t: ca.SX) -> dict[str, ca.SX]:

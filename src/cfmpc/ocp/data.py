@@ -189,9 +189,10 @@ class ProblemData:
         if field in ("lbx", "ubx"):
             # one buffer per field, refilled: the solver's send keeps its address
             pieces = [self.x0, parts[0][1:].ravel()] + [p.ravel() for p in parts[1:]]
+            size = sum(a.size for a in pieces)
             buf = self._cat.get(field)
-            if buf is None or buf.size != sum(a.size for a in pieces):
-                buf = self._cat[field] = np.empty(sum(a.size for a in pieces))
+            if buf is None or buf.size != size:
+                buf = self._cat[field] = np.empty(size)
             return np.concatenate(pieces, out=buf)
         if field in _SLACK_FIELDS:
             first = parts[0]

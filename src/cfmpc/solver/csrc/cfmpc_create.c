@@ -168,19 +168,17 @@ double *cfmpc_stage_params(cfmpc_solver *s, int i)
 }
 
 /* Points the parameter input of every function of a stage at the first one's, so that one
- * set_param call sets them all (cfmpc_set "p"): each function otherwise keeps its own copy
+ * copy sets them all (cfmpc_set "p", "yref", "w"): each function otherwise keeps its own copy
  * of the stage's parameters (acados v0.2.2). The functions of a stage take the same p
- * (load_fun checked each np against the stage's). */
+ * (load_fun checked each one's size against FUN_NP). */
 static void share_params(external_function_param_casadi **f)
 {
     external_function_param_casadi *first = NULL;
     for (int k = 0; k < FUN_COUNT; k++) {
         if (!f[k] || f[k]->np == 0) continue;
-        if (!first) {
+        if (!first)
             first = f[k];
-            continue;
-        }
-        if (f[k]->np == first->np)
+        else
             f[k]->args[f[k]->in_num - 1] = first->args[first->in_num - 1];
     }
 }

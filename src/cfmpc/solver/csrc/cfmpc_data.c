@@ -95,23 +95,10 @@ int cfmpc_set(cfmpc_solver *s, int field, const double *data, long n)
         switch (field) {
             case F_p: {
                 int np = DIM(s, np, i);
-                if (np > 0 && s->iopt[IO_cost_external]) {
-                    /* the shared buffer is longer than p (yref, w follow): copy p only */
-                    double *pe = cfmpc_stage_params(s, i);
-                    if (pe) memcpy(pe, ptr, sizeof(double) * (size_t)np);
-                } else if (np > 0) {
-                    /* the stage's functions share one parameter buffer (share_params), except
-                     * one whose np differed: each distinct buffer is set once */
-                    const double *seen = NULL;
-                    for (int k = 0; k < FUN_COUNT; k++) {
-                        external_function_param_casadi *f = s->fun[i * FUN_COUNT + k];
-                        if (!f || f->np == 0) continue;
-                        const double *buf = f->args[f->in_num - 1];
-                        if (buf == seen) continue;
-                        f->set_param(f, (double *)ptr);
-                        if (!seen) seen = buf;
-                    }
-                }
+                /* the stage's functions share one buffer (share_params), which with the
+                 * external cost form holds yref and w after p: copy p only */
+                double *pe = np > 0 ? cfmpc_stage_params(s, i) : NULL;
+                if (pe) memcpy(pe, ptr, sizeof(double) * (size_t)np);
                 ptr += np;
                 break;
             }

@@ -11,12 +11,11 @@
  * so every call lands here (were a libblasfeo loaded earlier with RTLD_GLOBAL, it would come
  * first and BLASFEO's own loop would run: same results, slower). The result is
  * bit-identical to BLASFEO's: max_i |x_i| (exact in floating point, whatever the order), 0
- * for m <= 0, and the canonical quiet NaN when any element is NaN (BLASFEO's fmax loop skips NaNs and flags them, then returns NaN).
+ * for m <= 0, and the canonical quiet NaN when any element is NaN (BLASFEO's fmax loop skips
+ * NaNs and flags them, then returns NaN).
  * tests/solver/test_vecnrm.py compares the two on random, signed-zero, infinite and NaN
  * inputs, and checks that HPIPM's calls resolve here. */
 #include <math.h>
-#include <stdint.h>
-#include <string.h>
 
 #include "blasfeo_d_aux.h"
 
