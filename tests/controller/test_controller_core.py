@@ -101,7 +101,8 @@ def test_warm_start_is_the_previous_plan_moved_in_time(robot):
         ctl = Controller(robot, cfg.replace_dotted({"controller.warm_start_shift": shift}))
         q, v = robot.q_stand.copy(), np.zeros(robot.nv)
         assert ctl.step(0.0, q, v).ok
-        _, _, xs, us = ctl._plan
+        xs = ctl._plan[2]
+        us = [ctl._plan_u[sl] for sl in ctl._u_stages]  # the solution (swing wrenches as solved)
         x, u = ctl._time_shifted(0.01)  # 10 ms later: half a WB node, a tenth of an SRB node
         n_wb, n_srb = ctl.n_wb, ctl.n_srb
         f_wb, f_srb = (0.01 / ctl.models.dt_wb, 0.01 / ctl.models.dt_srb) if shift else (0, 0)
@@ -168,3 +169,26 @@ def test_integral_action_measures_the_heading_frame_velocity_of_a_tilted_base(co
     k = cfg.velocity_integral_gain * cfg.period
     np.testing.assert_allclose(controller.references.velocity_offset, k * (cmd - meas),
                                atol=1e-14)
+
+
+def test_plan_and_log_carry_the_acting_wrenches(robot):
+    """A swing foot's wrench does not act (contact parameter 0 in the dynamics): the plan and
+    the logged prediction carry 0 there and the solution elsewhere; the warm start keeps the
+    solution."""
+    ctl = Controller(robot, load_config())
+    q, v = robot.q_stand.copy(), np.zeros(robot.nv)
+    ctl.step(0.0, q, v)
+    res = ctl.step(0.25, q, v)  # left foot in swing at the first WB nodes
+    assert res.ok
+    nj, nu = robot.nj, ctl.models.wb.nu
+    contact = ctl.references.tick(0.25, q, v, ctl.linearization.jc,
+                                  ctl.linearization.sole_rot).contact
+    assert not contact[0, 0] and contact[0, 1]
+    solved = ctl._plan_u[: ctl.n_wb * nu].reshape(ctl.n_wb, nu)
+    for k in range(ctl.n_wb):
+        for side in range(2):
+            cols = slice(nj + 6 * side, nj + 6 * side + 6)
+            want = solved[k, cols] if contact[k, side] else np.zeros(6)
+            np.testing.assert_array_equal(res.predicted["u_wb"][k, cols], want)
+            np.testing.assert_array_equal(ctl._plan[3][k][cols], want)
+    assert np.any(solved[~contact[: ctl.n_wb, 0], nj:nj + 6] != 0.0)  # free, as solved

@@ -28,8 +28,10 @@ def test_update_matches_the_robots_terms(heron):
         np.testing.assert_array_equal(wb[:nq], q)
         np.testing.assert_allclose(wb[nq:nq + na], A.ravel(order="F"), atol=1e-9)
         np.testing.assert_allclose(wb[nq + na:nq + na + nv], a0, atol=1e-8)
-        np.testing.assert_allclose(wb[nq + na + nv:], np.concatenate(
+        np.testing.assert_allclose(wb[nq + na + nv:-2], np.concatenate(
             [jl.ravel(order="F"), jr.ravel(order="F")]), atol=1e-12)
+        np.testing.assert_array_equal(wb[-2:], 1.0)  # contact: the writer sets each node's
+        np.testing.assert_array_equal(srb[-2:], 1.0)
         np.testing.assert_allclose(srb, lin.srb_params(q), rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(srb[nq + 1:nq + 10].reshape(3, 3, order="F"),
                                    np.linalg.inv(robot.srb_terms(q).inertia_com_base),

@@ -28,9 +28,23 @@ def test_node_data_follow_the_contact_schedule(parts):
             assert np.all(np.isneginf(lo[k, :6])) and np.all(np.isposinf(up[k, :6]))
     # node 0 is fixed by x0: its state-only rows are inactive
     assert np.all(np.isinf(lo[0])) and np.all(np.isinf(up[0]))
-    # the swing foot cannot push: f_z <= c f_max (transition node: no input)
-    fz = _rows(data, "wb", "ubu", m.wb.kind_layout("box_u"), "fz")
-    np.testing.assert_array_equal(fz[:, 0], np.where(c[:n_wb, 0], m.geometry.fz_max, 0))
+    # a foot in contact: 0 <= f_z <= f_max and its cone; in swing its wrench does not act (the
+    # contact parameter of the dynamics is 0) and its rows are open (transition: no input)
+    box_u = m.wb.kind_layout("box_u")
+    fz_lo, fz_up = _rows(data, "wb", "lbu", box_u, "fz"), _rows(data, "wb", "ubu", box_u, "fz")
+    np.testing.assert_array_equal(fz_up[:, 0], np.where(c[:n_wb, 0], m.geometry.fz_max, np.inf))
+    np.testing.assert_array_equal(fz_lo[:, 0], np.where(c[:n_wb, 0], 0.0, -np.inf))
+    np.testing.assert_array_equal(fz_up[:, 1], m.geometry.fz_max)
+    cone_up = _rows(data, "wb", "ug", g, "cone")
+    np.testing.assert_array_equal(cone_up[:, :16],
+                                  np.where(c[:n_wb, :1], 0.0, np.inf).repeat(16, axis=1))
+    np.testing.assert_array_equal(cone_up[:, 16:], 0.0)
+    np.testing.assert_array_equal(_rows(data, "wb", "lg", g, "cone")[:, 16:],
+                                  m.geometry.cone_floor)
+    for group, rows in (("wb", slice(0, n_wb)), ("srb", slice(n_wb, n_wb + m.n_srb))):
+        p = data.arrays[group]["p"]
+        np.testing.assert_array_equal(p[:, getattr(m, group).p_layout.slice("contact")],
+                                      c[rows])
     # foot-velocity weights: swing / approach / stance (0)
     fv = m.wb.y_layout.slice("foot_vel")
     w = m.weights["wb"]
@@ -83,8 +97,8 @@ def test_stance_feet_hold_the_surface_of_node_one(parts):
 
 def test_columns_no_term_writes_keep_the_model_defaults(parts):
     """The compiled writer outputs whole arrays: every column without a writer (e.g. the
-    torque limits, the cone rows, the foot roll / pitch reference) stays at the default data;
-    the written columns change with the tick."""
+    torque limits, the foot roll / pitch reference) stays at the default data; the written
+    columns change with the tick."""
     robot, m, prob = parts.robot, parts.models, parts.problem
     default = prob.default_data()
     for t in (0.05, 0.25):
@@ -93,9 +107,6 @@ def test_columns_no_term_writes_keep_the_model_defaults(parts):
         for f in ("lbu", "ubu"):
             np.testing.assert_array_equal(_rows(data, "wb", f, u, "torque_limits"),
                                           _rows(default, "wb", f, u, "torque_limits"))
-        g = m.wb.g_layout
-        np.testing.assert_array_equal(_rows(data, "wb", "lg", g, "cone"),
-                                      _rows(default, "wb", "lg", g, "cone"))
         y = m.wb.y_layout
         for block in ("foot_roll_pitch", "foot_hip_y", "torque"):
             np.testing.assert_array_equal(data.arrays["wb"]["yref"][:, y.slice(block)],
@@ -104,3 +115,20 @@ def test_columns_no_term_writes_keep_the_model_defaults(parts):
                                           default.arrays["wb"]["w"][:, y.slice(block)])
         # a written column: the base velocity reference is the command, not the default 0
         assert np.any(data.arrays["wb"]["yref"][:, y.slice("base_vel")] != 0.0)
+
+
+def test_open_cone_floor_writes_the_never_active_side_open(parts):
+    """For a solver that masks open sides: the stance cone rows' lower side is -inf."""
+    from cfmpc.controller import TermWriter
+
+    robot, m = parts.robot, parts.models
+    writer = TermWriter(parts.problem, m, open_cone_floor=True)
+    wb, srb = parts.lin.update(robot.q_stand, np.zeros(robot.nv))
+    tick = parts.references.tick(0.25, robot.q_stand, np.zeros(robot.nv), parts.lin.jc,
+                                 parts.lin.sole_rot)
+    data = parts.problem.default_data()
+    writer.write(data, tick, wb, srb)
+    g = m.wb.g_layout
+    assert tick.contact[:m.n_wb, 1].all()
+    assert np.isneginf(_rows(data, "wb", "lg", g, "cone")).all()
+    np.testing.assert_array_equal(_rows(data, "wb", "ug", g, "cone")[:, 16:], 0.0)

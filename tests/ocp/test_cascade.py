@@ -50,6 +50,39 @@ def test_wb_dynamics_match_pinocchio_forward_dynamics(setup):
         np.testing.assert_allclose(x_next[18:], v0 + dt * a, rtol=1e-9, atol=1e-9)
 
 
+def _set_contact(models, name, p, contact):
+    p = p.copy()
+    p[getattr(models, name).p_layout.slice("contact")] = contact
+    return p
+
+
+def test_a_swing_foot_wrench_does_not_act(setup):
+    """Contact parameter 0: that foot's wrench leaves the WB and SRB dynamics unchanged (and
+    the other foot's still acts); 1: the wrench acts as above."""
+    robot, _, _, models, tb = setup
+    rng = np.random.default_rng(3)
+    q0, v0 = _random_state(robot, rng)
+    cases = (("wb", tb.wb_params(q0, v0), np.concatenate([np.zeros(robot.nv), v0]),
+              {"left": slice(12, 18), "right": slice(18, 24)}),
+             ("srb", tb.srb_params(q0), rng.normal(size=18) * 0.1,
+              {"left": slice(0, 6), "right": slice(6, 12)}))
+    for name, p, x, cols in cases:
+        f = getattr(models, name).functions()["dyn_fun"]
+        u = rng.normal(size=getattr(models, name).nu) * 20
+        for k, side in enumerate(("left", "right")):
+            contact = np.ones(2)
+            contact[k] = 0.0
+            pc = _set_contact(models, name, p, contact)
+            u_zero = u.copy()
+            u_zero[cols[side]] = 0.0
+            np.testing.assert_allclose(np.asarray(f(x, u, pc)).ravel(),
+                                       np.asarray(f(x, u_zero, p)).ravel(), rtol=0, atol=1e-12)
+            other = "right" if side == "left" else "left"
+            u_other = u.copy()
+            u_other[cols[other]] *= 2.0
+            assert not np.allclose(np.asarray(f(x, u_other, pc)), np.asarray(f(x, u, pc)))
+
+
 def test_srb_dynamics_jacobian_against_finite_differences(setup):
     robot, _, _, models, tb = setup
     rng = np.random.default_rng(1)

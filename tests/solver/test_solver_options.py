@@ -39,5 +39,5 @@ def test_good_options_and_replace():
         opts.replace(max_iters=2)
     assert SolverOptions.from_dict({"hpipm_mode": "SPEED"}).hpipm_mode == "SPEED"
     ok = SolverOptions(globalization="merit_backtracking", adaptive_lm=False,
-                       qp_tol_strategy="FIXED", projection="acados")
+                       qp_tol_strategy="FIXED", projection="acados", mask_open_bounds=False)
     assert not ok.driven

@@ -24,8 +24,9 @@ TIGHT = dict(
     qp_tol_ineq=1e-10,
     qp_tol_comp=1e-10,
 )
-PLAIN = SolverOptions(
-    adaptive_lm=False, qp_tol_strategy="FIXED", regularization="NO_REGULARIZE", **TIGHT
+PLAIN = SolverOptions(  # acados' own SQP (not glue-driven)
+    adaptive_lm=False, qp_tol_strategy="FIXED", regularization="NO_REGULARIZE",
+    mask_open_bounds=False, **TIGHT
 )
 
 
@@ -46,12 +47,14 @@ def make(problem, options, cache_dir, params=PARAMS, x0=X0):
     "kw",
     [
         {},  # Appendix B defaults: adaptive LM + adaptive QP tol + PROJECT (driven)
-        dict(adaptive_lm=False, qp_tol_strategy="FIXED", regularization="NO_REGULARIZE"),
-        dict(adaptive_lm=False, qp_tol_strategy="FIXED", levenberg_marquardt=1e-3),
+        dict(adaptive_lm=False, qp_tol_strategy="FIXED", regularization="NO_REGULARIZE",
+             mask_open_bounds=False),
+        dict(adaptive_lm=False, qp_tol_strategy="FIXED", levenberg_marquardt=1e-3,
+             mask_open_bounds=False),
         dict(adaptive_lm=False),  # adaptive QP tolerance only
         dict(qp_tol_strategy="FIXED"),  # adaptive LM only
         dict(adaptive_lm=False, qp_tol_strategy="FIXED", globalization="merit_backtracking",
-             projection="acados"),
+             projection="acados", mask_open_bounds=False),
         dict(qp_warm_start=2, hpipm_mode="ROBUST"),
     ],
     ids=["defaults", "plain", "fixed_lm", "adaptive_qp_tol", "adaptive_lm", "merit", "robust"],

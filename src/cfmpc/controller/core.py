@@ -79,7 +79,9 @@ class Controller:
                                      self.models.geometry.fz_max, nominal, kin=self.kin,
                                      cache_dir=cache_dir)
         self.linearization = Linearization(robot)
-        self.writer = TermWriter(self.problem, self.models, cache_dir=cache_dir)
+        self.writer = TermWriter(self.problem, self.models,
+                                 open_cone_floor=cfg.solver.mask_open_bounds,
+                                 cache_dir=cache_dir)
         self.solver = Solver(self.problem, cfg.solver, cache_dir=cache_dir)
         self.data = self.solver.data
         self.rate_hz = cfg.controller.rate_hz
@@ -106,6 +108,24 @@ class Controller:
             self._predicted_views += [
                 ("x_srb", "x_flat", slice(x0s, x0s + (n_srb + 1) * nx_s), n_srb + 1),
                 ("u_srb", "u_flat", slice(u0s, u0s + n_srb * nu_s), n_srb)]
+        # every stage's wrench entries in the concatenated u, with its gait row and side: a
+        # swing foot's wrench does not act (the model's contact parameter), the plan zeroes it
+        # (gait rows: WB stage k is row k, SRB stage k row n_wb + k, as in the term writer)
+        w_idx, w_row, w_side = [], [], []
+        u_off = 0
+        for st in self.problem.stages:
+            if st.nu:
+                row = st.k if st.model.name == "wb" else n_wb + st.k
+                for side_k, side in enumerate(SIDES):
+                    sl = st.model.u_layout.slice(f"w_{side}")
+                    w_idx += range(u_off + sl.start, u_off + sl.stop)
+                    w_row += [row] * (sl.stop - sl.start)
+                    w_side += [side_k] * (sl.stop - sl.start)
+            u_off += st.nu
+        self._wrench_at = (np.array(w_idx), np.array(w_row), np.array(w_side))
+        u_ends = np.cumsum([0] + [st.nu for st in self.problem.stages])
+        self._u_stages = [slice(int(a), int(b)) for a, b in zip(u_ends[:-1], u_ends[1:],
+                                                               strict=True)]
         self._phase_dt = {"x_wb": self.models.dt_wb, "u_wb": self.models.dt_wb,
                           "x_srb": self.models.dt_srb, "u_srb": self.models.dt_srb}
         self.reset(0.0, robot.q_stand, np.zeros(nv))
@@ -266,8 +286,12 @@ class Controller:
         fallback = None
         if ok:
             tau = res.u[0][: self.robot.nj].copy()
+            # the warm start keeps the solution; plan and log get the acting wrenches (swing: 0)
             self._plan_x, self._plan_u = res.x_flat, res.u_flat
-            self._plan = (t, q.copy(), res.x, res.u)
+            u_acting = res.u_flat.copy()
+            idx, rows, sides = self._wrench_at
+            u_acting[idx] *= tick.contact[rows, sides]
+            self._plan = (t, q.copy(), res.x, [u_acting[sl] for sl in self._u_stages])
             self.failures = 0
         else:
             self.failures += 1
@@ -291,7 +315,8 @@ class Controller:
         predicted = {}
         if res is not None:
             # the phases' stages are contiguous in the flat solution: (stages, size) views
-            predicted = {name: getattr(res, flat)[sl].reshape(rows, -1)
+            flats = {"x_flat": res.x_flat, "u_flat": u_acting if ok else res.u_flat}
+            predicted = {name: flats[flat][sl].reshape(rows, -1)
                          for name, flat, sl, rows in self._predicted_views}
         qp_iter = np.full(self.cfg.solver.max_iter, np.nan)
         if res is not None:

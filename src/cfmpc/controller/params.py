@@ -1,8 +1,9 @@
 """Per-tick stage parameters: the linearization point and the fixed dynamics terms.
 
 WB / transition nodes: q0 and eq. (3) at (q0, v0): A = M^-1 [B, J_l^T, J_r^T],
-a0 = -M^-1 (n + D v0), the LOCAL sole Jacobians J_c (layout ``cfmpc.ocp.cascade.
-wb_param_layout``). SRB / terminal nodes: q0, mass, I(q0)^-1, p_c(q0) (eq. 8).
+a0 = -M^-1 (n + D v0), the LOCAL sole Jacobians J_c, contact (layout ``cfmpc.ocp.cascade.
+wb_param_layout``). SRB / terminal nodes: q0, mass, I(q0)^-1, p_c(q0) (eq. 8), contact. The
+contact entries are 1.0 here; the term writer sets each node's.
 One pass of Pinocchio (CRBA, NLE, joint Jacobians) on this object's own data serves both.
 """
 
@@ -62,20 +63,24 @@ class Linearization:
         pin.cholesky.decompose(model, data)
         sol = pin.cholesky.computeMinv(model, data) @ rhs
         nq, na = q0.size, sol.shape[0] * (sol.shape[1] - 1)
-        wb = np.empty(nq + na + sol.shape[0] + 2 * jl.size)
+        nv = sol.shape[0]
+        wb = np.empty(nq + na + nv + 2 * jl.size + 2)
         wb[:nq] = q0
         wb[nq:nq + na] = sol[:, :-1].ravel(order="F")
-        wb[nq + na:nq + na + sol.shape[0]] = -sol[:, -1]
-        wb[nq + na + sol.shape[0]:] = np.concatenate([jl.ravel(order="F"),
-                                                      jr.ravel(order="F")])
+        wb[nq + na:nq + na + nv] = -sol[:, -1]
+        k = nq + na + nv
+        wb[k:k + jl.size] = jl.ravel(order="F")
+        wb[k + jl.size:k + 2 * jl.size] = jr.ravel(order="F")
+        wb[-2:] = 1.0  # contact; the writer sets each node's
         if not srb:
             return wb, None
         y = data.Ycrb[1]  # composite inertia of the free-flyer subtree, base frame
-        out = np.empty(nq + 1 + 9 + 3)
+        out = np.empty(nq + 1 + 9 + 3 + 2)
         out[:nq] = q0
         out[nq] = y.mass
         out[nq + 1:nq + 10] = _inv3(y.inertia).ravel(order="F")
-        out[nq + 10:] = y.lever
+        out[nq + 10:nq + 13] = y.lever
+        out[nq + 13:] = 1.0  # contact; the writer sets each node's
         return wb, out
 
     def wb_params(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
@@ -83,10 +88,11 @@ class Linearization:
         return self.update(q0, v0, srb=False)[0]
 
     def srb_params(self, q0: np.ndarray) -> np.ndarray:
-        """p of the SRB and terminal nodes: q0, mass (kg), I(q0)^-1, p_c(q0) (m)."""
+        """p of the SRB and terminal nodes: q0, mass (kg), I(q0)^-1, p_c(q0) (m), contact
+        (both feet: 1.0)."""
         t = self.robot.srb_terms(q0, self._ws)
         inv = _inv3(t.inertia_com_base)
-        return np.concatenate([q0, [t.mass], inv.ravel(order="F"), t.com_base])
+        return np.concatenate([q0, [t.mass], inv.ravel(order="F"), t.com_base, [1.0, 1.0]])
 
     def wb_acceleration(self, q0: np.ndarray, v0: np.ndarray, tau: np.ndarray,
                         wrench: np.ndarray) -> np.ndarray:

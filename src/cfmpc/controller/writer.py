@@ -34,8 +34,11 @@ def _rows_of(default: np.ndarray, n: int) -> ca.SX:
 class TermWriter:
     """The compiled writer of one problem: per phase, the arrays its terms write."""
 
-    def __init__(self, problem: Problem, models: CascadeModels, *,
+    def __init__(self, problem: Problem, models: CascadeModels, *, open_cone_floor: bool = False,
                  cache_dir: str | os.PathLike[str] | None = None) -> None:
+        """open_cone_floor: write the wrench cone's lower side (never active) open, -inf,
+        instead of the geometry's finite floor: for a solver that masks open sides
+        (``solver.mask_open_bounds``), which then leaves those rows out of the QP."""
         self.problem = problem
         n_wb, n_srb = models.n_wb, models.n_srb
         rows = {"wb": slice(0, n_wb), "transition": slice(n_wb, n_wb + 1)}
@@ -53,13 +56,16 @@ class TermWriter:
             syms.append(sym)
             in_shapes.append(shape)
             setattr(tick, name, mat)
+        tick.cone_floor = -np.inf if open_cone_floor else models.geometry.cone_floor
         self._inputs = tuple(TICK_FIELDS)
         self._outputs: list[tuple[str, str]] = []
         exprs, out_shapes = [], []
-        self._p_groups: list[tuple[str, bool]] = []
+        # per group: its WB-ness, its gait rows and the columns of its contact parameter
+        self._p_groups: list[tuple[str, bool, slice, slice]] = []
         for group in problem.group_names:
             _, n, model = problem.group(group)
-            self._p_groups.append((group, model.name in ("wb", "transition")))
+            self._p_groups.append((group, model.name in ("wb", "transition"), rows[model.name],
+                                   model.p_layout.slice("contact")))
             costs, cons = models.terms[model.name]
             weights = models.weights[phase_of[model.name]]
             r = rows[model.name]
@@ -108,12 +114,16 @@ class TermWriter:
     def write(self, data: ProblemData, tick, wb_params: np.ndarray,
               srb_params: np.ndarray | None) -> None:
         """References, weights, bounds and parameters of every phase for ``tick`` (an object
-        with the fields of TICK_FIELDS as arrays, e.g. a controller Tick)."""
+        with the fields of TICK_FIELDS as arrays, e.g. a controller Tick): every node gets
+        the phase's parameters with its own contact (tick.contact)."""
         arrays = data.arrays
         self._fn.call_into([getattr(tick, name) for name in self._inputs],
                            [arrays[g][f] for g, f in self._outputs])
-        for group, is_wb in self._p_groups:
-            arrays[group]["p"][:] = wb_params if is_wb else srb_params
+        contact = tick.contact
+        for group, is_wb, rows, cols in self._p_groups:
+            p = arrays[group]["p"]
+            p[:] = wb_params if is_wb else srb_params
+            p[:, cols] = contact[rows]
         a0 = arrays[self._first_group]
         for f_lo, f_up, idx in self._first_inactive:
             a0[f_lo][0, idx] = -np.inf

@@ -11,8 +11,15 @@ Node layout for N = N_wb + N_srb intervals (``alpha`` = N_wb / N):
 With alpha = 1 (whole-body only) the transition node is the terminal node of the WB phase.
 
 Everything that changes from tick to tick enters as parameters (linearization point q0 and the
-fixed dynamics terms of eq. 3, SRB inertia and CoM of eq. 8), references, weights and bounds
-(contact schedule, swing arcs, approach weights): one compiled problem serves every tick.
+fixed dynamics terms of eq. 3, SRB inertia and CoM of eq. 8, each node's contact), references,
+weights and bounds (contact schedule, swing arcs, approach weights): one compiled problem
+serves every tick.
+
+Contact: a swing foot's wrench is multiplied by the node's contact parameter (0) in the
+dynamics and its cone and f_z rows are open, instead of pinning it to 0 with the equality box
+0 <= f_z <= 0 (whose multipliers grow without bound in HPIPM and ruin every dual warm start).
+The optimum is the same (the swing wrench acts nowhere); the value of that free variable is
+meaningless, and the controller reports contact x wrench.
 
 Conventions: WB contact wrenches are expressed in each sole frame (the Jacobians are Pinocchio
 LOCAL sole-frame Jacobians at q0), so the rectangular wrench cone applies in closed form; SRB
@@ -108,21 +115,26 @@ def contact_geometry(robot: Robot, cfg: Config) -> ContactGeometry:
 
 
 def wb_param_layout(nq: int, nv: int, nu: int) -> Layout:
-    """Parameters of a WB / transition node: q0 and the fixed dynamics of eq. (3).
+    """Parameters of a WB / transition node: q0, the fixed dynamics of eq. (3), the node's
+    contact.
 
-    A (nv x nu, column-major) and a0 (nv) give the acceleration a = A u + a0 with
+    A (nv x nu, column-major) and a0 (nv) give the acceleration a = A diag(1, c) u + a0 with
     A = M^-1 [B, J_l^T, J_r^T], a0 = -M^-1 (n + D v0); Jc_<side> (6 x nv, column-major) are the
-    sole Jacobians at q0 (for no-slip).
+    sole Jacobians at q0 (for no-slip); contact (left, right): 1.0 in contact, 0.0 in swing
+    (a swing foot's wrench does not act).
     """
     return Layout(
-        [("q0", nq), ("A", nv * nu), ("a0", nv), ("Jc_left", 6 * nv), ("Jc_right", 6 * nv)],
+        [("q0", nq), ("A", nv * nu), ("a0", nv), ("Jc_left", 6 * nv), ("Jc_right", 6 * nv),
+         ("contact", 2)],
         name="p_wb",
     )
 
 
 def srb_param_layout(nq: int) -> Layout:
-    """Parameters of an SRB node: q0, mass (kg), I(q0)^-1 (3x3, column-major), p_c(q0) (m)."""
-    return Layout([("q0", nq), ("mass", 1), ("inertia_inv", 9), ("com", 3)], name="p_srb")
+    """Parameters of an SRB node: q0, mass (kg), I(q0)^-1 (3x3, column-major), p_c(q0) (m),
+    contact (left, right: 1.0 in contact, 0.0 in swing; a swing foot's wrench does not act)."""
+    return Layout([("q0", nq), ("mass", 1), ("inertia_inv", 9), ("com", 3), ("contact", 2)],
+                  name="p_srb")
 
 
 
@@ -200,7 +212,10 @@ def _wb_model(name: str, robot: Robot, kin: SymbolicKinematics, cfg: Config,
     terms = _add_terms(m, build, WB_COSTS, WB_CONSTRAINTS, cfg.cost.wb, "cost.wb", cfg,
                        weights, inputs=inputs)
     if inputs:
-        a = ca.reshape(m.P["A"], nv, u.size) @ m.u + m.P["a0"]
+        # the contact schedule enters as a parameter: a swing foot's wrench is multiplied by 0
+        c = m.P["contact"]
+        acting = ca.vertcat(m.U["tau"], c[0] * m.U["w_left"], c[1] * m.U["w_right"])
+        a = ca.reshape(m.P["A"], nv, u.size) @ acting + m.P["a0"]
         dt = cfg.horizon.dt_wb
         # eq. (2); the x layout [dq_base, dq_joints, v_base, v_joints] is [dq, v]
         m.set_dynamics(ca.vertcat(dq + dt * v, v + dt * a))
@@ -224,11 +239,13 @@ def _srb_model(name: str, robot: Robot, cfg: Config, geo: ContactGeometry,
                        weights, inputs=inputs)
     if inputs:
         U = m.U
-        f_l, f_r = U["w_left"][0:3], U["w_right"][0:3]
+        # acting wrenches: a swing foot's (contact parameter 0) does not act
+        w = {s: P["contact"][k] * U[f"w_{s}"] for k, s in enumerate(SIDES)}
         g_base = R0.T @ ca.DM(robot.gravity)
-        a_lin = (f_l + f_r) / P["mass"] + g_base  # eq. (8); gravity (0, 0, -g) in world
+        a_lin = (w["left"][0:3] + w["right"][0:3]) / P["mass"] + g_base  # eq. (8); gravity
+        # (0, 0, -g) in world
         moment = sum(
-            (ca.cross(X[f"p_{s}"] - P["com"], U[f"w_{s}"][0:3]) + U[f"w_{s}"][3:6] for s in SIDES),
+            (ca.cross(X[f"p_{s}"] - P["com"], w[s][0:3]) + w[s][3:6] for s in SIDES),
             ca.SX.zeros(3),
         )
         a_ang = ca.reshape(P["inertia_inv"], 3, 3) @ moment

@@ -57,8 +57,9 @@ class SolverOptions(Section):
         glue starts from the primal only (1) after a reset or a failed QP, and solves a QP that
         fails from its dual warm start (HPIPM min-step) again from the primal one.
     first_qp_warm_start: the first QP of a solve uses at most this warm start (its duals are the
-        previous solve's, whose constraints moved with the new state; measured on the walk:
-        qp_warm_start 2 with 1 here needs half the HPIPM iterations of 1 everywhere).
+        previous solve's, whose constraints moved with the new state). On the walk, with
+        open bounds masked and swing wrenches free, 2 needs 9.4 HPIPM iterations per tick, 1
+        needs 12.5 (docs/results/speed/README.md).
     warm_start_first_qp: warm start also the first QP of a solve (from the previous solution).
     levenberg_marquardt: fixed LM term (used when adaptive_lm is False), scaled by Ts per stage.
     adaptive_lm, adaptive_lm_mu0, adaptive_lm_mu_min, adaptive_lm_lam, adaptive_lm_obj_scalar:
@@ -83,7 +84,9 @@ class SolverOptions(Section):
         the walk, see configs/paper.toml).
     mask_open_bounds: mask the infinite side of a bound out of the QP (HPIPM d_mask) instead
         of constraining it by its finite stand-in (the glue then drives the SQP, to leave the
-        masked entries out of the NLP inequality residual).
+        masked entries out of the NLP inequality residual). A stand-in's slack is large, and
+        HPIPM's dual warm start lifts its multiplier to 0.1: their product then dominates the
+        starting complementarity.
     cost_form: how acados gets the least-squares cost: "external" (acados' EXTERNAL cost with
         the Gauss-Newton Hessian J^T W J generated with the residual Jacobian's sparsity;
         yref and the diagonal W travel in the stage parameters; a full W is not possible) or
@@ -105,7 +108,7 @@ class SolverOptions(Section):
     qp_cond_n: int = 0
     warm_start: bool = True
     qp_warm_start: int = 2
-    first_qp_warm_start: int = 1
+    first_qp_warm_start: int = 2
     warm_start_first_qp: bool = True
     levenberg_marquardt: float = 0.0
     adaptive_lm: bool = True
@@ -131,7 +134,7 @@ class SolverOptions(Section):
     qp_tol_comp: float = 1e-8
     qp_iter_max: int = 50
     qp_mu0: float = 10.0
-    mask_open_bounds: bool = False
+    mask_open_bounds: bool = True
     print_level: int = 0
     suppress_stdout: bool = True
     one_sided_margin: float = 1e3

@@ -19,6 +19,7 @@ from cfmpc.ocp.terms.base import (
     repeat_cols,
     select,
 )
+from cfmpc.ocp.wrench_cone import WRENCH_CONE_ROWS
 
 __all__ = ["WB_COSTS", "WB_CONSTRAINTS", "SIDES", "base_pose_residual", "base_pose_spec",
            "base_vel_spec", "wrench_spec"]
@@ -174,28 +175,36 @@ def _foot_flat_bounds(t, r):
 
 def _fz_bounds(t, r):
     c = t.contact[r, :]
-    return select(c, 0.0, 0.0), select(c, t.fz_max, 0.0)
+    return select(c, 0.0, -_INF), select(c, t.fz_max, _INF)
+
+
+def _cone_bounds(t, r):
+    c = repeat_cols(t.contact[r, :], WRENCH_CONE_ROWS)
+    return select(c, t.cone_floor, -_INF), select(c, 0.0, _INF)
 
 
 def cone_spec() -> ConstraintSpec:
     """The rectangular wrench cone of both feet (Caron et al. 2015), linear in u: A w <= 0
-    on each foot's 6D wrench (WB: sole frame; SRB: base frame at q0)."""
+    on each foot's 6D wrench (WB: sole frame; SRB: base frame at q0); open in swing, where
+    the wrench does not act (the contact parameter of the dynamics is 0)."""
     return ConstraintSpec(
         "cone",
         lambda b: ca.vertcat(*[ca.DM(b.geometry.cone) @ b.model.U[f"w_{s}"] for s in SIDES]),
         lambda b: (b.geometry.cone_floor, 0.0),
-        "rectangular wrench cone A w <= 0 of each foot (friction, CoP, yaw torque) (N, N m)",
-        inputs=True,
+        "rectangular wrench cone A w <= 0 of each foot in contact (friction, CoP, yaw torque) "
+        "(N, N m); the lower side is never active (the writer's cone_floor)",
+        inputs=True, bounds_writer=_cone_bounds,
     )
 
 
 def fz_spec() -> ConstraintSpec:
-    """The contact schedule, Sec. II-A.2: 0 <= f_z <= c f_z^max per foot (a box on u)."""
+    """The contact schedule, Sec. II-A.2: 0 <= f_z <= f_z^max for a foot in contact (a box on
+    u); open in swing, where the wrench does not act."""
     return ConstraintSpec(
         "fz",
         lambda b: ca.vertcat(*[b.model.U[f"w_{s}"][2] for s in SIDES]),
         lambda b: (0.0, b.geometry.fz_max),
-        "normal force of each foot: 0 <= f_z <= f_z^max in contact, 0 in swing (N)",
+        "normal force of each foot in contact: 0 <= f_z <= f_z^max (N); open in swing",
         inputs=True, bounds_writer=_fz_bounds,
     )
 
