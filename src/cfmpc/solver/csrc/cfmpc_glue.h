@@ -146,6 +146,7 @@ typedef struct cfmpc_solver {
     bool duals_valid;            /* false after creation, a reset or a failed QP */
     void *proj_work;             /* workspace of the cfmpc projection (regularize = 2) */
     double *proj_mat;            /* one stage's Hessian block, column-major */
+    int sqp_iter;                /* the driven SQP's iteration (acados' memory points here) */
     char err[CFMPC_ERRLEN];
 } cfmpc_solver;
 

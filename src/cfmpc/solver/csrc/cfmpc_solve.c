@@ -2,11 +2,14 @@
  *
  * Modes of cfmpc_solve:
  *  - native: acados SQP (nlp_solver SQP without adaptive strategies or cfmpc projection);
- *  - driven: an acados SQP_RTI solver run phase by phase, one SQP iteration per
- *    (preparation, feedback) pair: after the preparation (linearisation at the current
- *    iterate) the NLP residuals are exact, so the glue checks the stopping tolerances, adds the
- *    (fixed or adaptive) Levenberg-Marquardt term, projects the Hessian blocks (cfmpc
- *    projection), sets the adaptive QP tolerances, then runs the feedback (QP + full step).
+ *  - driven: the glue runs the SQP of an acados SQP_RTI solver itself, one iteration per
+ *    (preparation, feedback) pair of acados' NLP functions (the steps of its SQP_RTI, called
+ *    directly: acados' own entry point re-casts its workspace and zeroes a temporary QP of
+ *    the full size on every call, ~0.1 ms per tick here): after the preparation
+ *    (linearisation at the current iterate) the NLP residuals are exact, so the glue checks
+ *    the stopping tolerances, adds the (fixed or adaptive) Levenberg-Marquardt term, projects
+ *    the Hessian blocks (cfmpc projection), sets the adaptive QP tolerances, then runs the
+ *    feedback (QP + full step).
  *
  * QP warm start: with qp_warm_start = 2 HPIPM starts from the previous QP's duals and slacks
  * (each clipped to >= 0.1 by HPIPM). After creation, a dual reset or a failed QP those are no
@@ -24,6 +27,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "acados/ocp_nlp/ocp_nlp_sqp_rti.h"
 #include "blasfeo_d_aux.h"
 #include "cfmpc_glue.h"
 #include "cfmpc_project.h"
@@ -125,12 +129,97 @@ static int project_hessians(cfmpc_solver *s, ocp_nlp_memory *mem)
     return failed ? -1 : lifted;
 }
 
+/* The driven SQP's steps: the order of acados v0.2.2's SQP_RTI preparation and feedback
+ * (ocp_nlp_sqp_rti.c), through acados' public NLP functions. */
+typedef struct {
+    ocp_nlp_config *config;
+    ocp_nlp_dims *dims;
+    ocp_nlp_opts *opts;
+    ocp_nlp_memory *mem;
+    ocp_nlp_workspace *work;
+} nlp_parts;
+
+static nlp_parts nlp_parts_of(cfmpc_solver *s)
+{
+    nlp_parts n = {s->config, s->dims, cfmpc_nlp_opts(s), cfmpc_nlp_mem(s), NULL};
+    /* the NLP workspace sits after acados' SQP_RTI workspace header (as its own cast puts it);
+     * assigning it only lays out pointers in that memory */
+    char *raw = (char *)s->solver->work + sizeof(ocp_nlp_sqp_rti_workspace);
+    n.work = ocp_nlp_workspace_assign(n.config, n.dims, n.opts, n.mem, raw);
+    ((ocp_nlp_sqp_rti_workspace *)s->solver->work)->nlp_work = n.work;
+    return n;
+}
+
+/* Once per solve: alias the memory to the submodules and initialise them from the data (what
+ * acados' SQP does at the start of a solve). */
+static void driven_begin(cfmpc_solver *s, const nlp_parts *n)
+{
+    ocp_nlp_alias_memory_to_submodules(n->config, n->dims, s->in, s->out, n->opts, n->mem,
+                                       n->work);
+    ocp_nlp_initialize_submodules(n->config, n->dims, s->in, s->out, n->opts, n->mem, n->work);
+    n->mem->sqp_iter = &s->sqp_iter;
+}
+
+/* Linearisation at the current iterate: the QP matrices. */
+static void driven_prepare(cfmpc_solver *s, const nlp_parts *n, double *st)
+{
+    double t0 = now_s();
+    ocp_nlp_approximate_qp_matrices(n->config, n->dims, s->in, s->out, n->opts, n->mem,
+                                    n->work);
+    double t = now_s() - t0;
+    st[S_time_lin] += t;
+    st[S_time_tot] += t;
+}
+
+/* The QP at the current linearisation and, if it was solved, the full step; returns
+ * ACADOS_SUCCESS or ACADOS_QP_FAILURE, the QP solver's own status in *qp_status and its
+ * iterations in *qp_iter. */
+static int driven_feedback(cfmpc_solver *s, const nlp_parts *n, double *st, int *qp_status,
+                           int *qp_iter)
+{
+    ocp_nlp_config *c = n->config;
+    ocp_nlp_memory *mem = n->mem;
+    ocp_qp_xcond_solver_config *qp = c->qp_solver;
+    double t0 = now_s();
+    ocp_nlp_embed_initial_value(c, n->dims, s->in, s->out, n->opts, mem, n->work);
+    ocp_nlp_approximate_qp_vectors_sqp(c, n->dims, s->in, s->out, n->opts, mem, n->work);
+    double t1 = now_s();
+    c->regularize->regularize_hessian(c->regularize, n->dims->regularize, n->opts->regularize,
+                                      mem->regularize_mem);
+    double t2 = now_s();
+    int status = qp->evaluate(qp, n->dims->qp_solver, mem->qp_in, mem->qp_out,
+                              n->opts->qp_solver_opts, mem->qp_solver_mem, n->work->qp_work);
+    double t3 = now_s(), t_call = 0.0;
+    qp->memory_get(qp, mem->qp_solver_mem, "time_qp_solver_call", &t_call);
+    c->regularize->correct_dual_sol(c->regularize, n->dims->regularize, n->opts->regularize,
+                                    mem->regularize_mem);
+    double t4 = now_s();
+    qp_info *info = NULL;
+    ocp_qp_out_get(mem->qp_out, "qp_info", &info);
+    *qp_iter = info ? info->num_iter : 0;
+    *qp_status = status;
+    if (status == ACADOS_SUCCESS || status == ACADOS_MAXITER) {
+        double alpha = ocp_nlp_line_search(c, n->dims, s->in, s->out, n->opts, mem, n->work, 0);
+        ocp_nlp_update_variables_sqp(c, n->dims, s->in, s->out, n->opts, mem, n->work, alpha);
+        status = ACADOS_SUCCESS;
+    } else {
+        status = ACADOS_QP_FAILURE;
+    }
+    double t5 = now_s();
+    st[S_time_qp] += t3 - t2;
+    st[S_time_qp_solver] += t_call;
+    st[S_time_reg] += (t2 - t1) + (t4 - t3);
+    st[S_time_tot] += t5 - t0;
+    return status;
+}
+
 static int solve_driven(cfmpc_solver *s, double *st)
 {
-    ocp_nlp_memory *mem = cfmpc_nlp_mem(s);
-    ocp_nlp_opts *nlp_opts = cfmpc_nlp_opts(s);
-    ocp_nlp_workspace *work = NULL;
-    s->config->work_get(s->config, s->dims, s->solver->work, "nlp_work", &work);
+    nlp_parts parts = nlp_parts_of(s);
+    ocp_nlp_memory *mem = parts.mem;
+    ocp_nlp_opts *nlp_opts = parts.opts;
+    ocp_nlp_workspace *work = parts.work;
+    driven_begin(s, &parts);
     const int *io = s->iopt;
     const double *d = s->dopt;
     const bool rti = io[IO_nlp_solver] == 1;
@@ -140,10 +229,8 @@ static int solve_driven(cfmpc_solver *s, double *st)
     double lm = io[IO_adaptive_lm] ? 0.0 : d[DO_lm];
     double qp_tol = d[DO_qp_tol_stat];
     for (k = 0; k < max_iter; k++) {
-        int phase = 1;
-        ocp_nlp_solver_opts_set(s->config, s->opts, "rti_phase", &phase);
-        ocp_nlp_solve(s->solver, s->in, s->out);
-        add_stats_times(s, st, true, false);
+        s->sqp_iter = k;
+        driven_prepare(s, &parts, st);
         ocp_nlp_res_compute(s->dims, s->in, s->out, mem->nlp_res, mem);
         ocp_nlp_res *r = mem->nlp_res;
         if (io[IO_mask_bounds]) r->inf_norm_res_ineq = masked_res_ineq(s, mem);
@@ -207,23 +294,15 @@ static int solve_driven(cfmpc_solver *s, double *st)
         }
         int ws = qp_warm_start_now(s, k);
         ocp_nlp_solver_opts_set(s->config, s->opts, "qp_warm_start", &ws);
-        phase = 2;
-        ocp_nlp_solver_opts_set(s->config, s->opts, "rti_phase", &phase);
-        int fb = ocp_nlp_solve(s->solver, s->in, s->out);
-        add_stats_times(s, st, false, true);
         int qp_iter = 0, qp_iter_sum = 0;
-        ocp_nlp_get(s->config, s->solver, "qp_status", &qp_status);
-        ocp_nlp_get(s->config, s->solver, "qp_iter", &qp_iter);
+        int fb = driven_feedback(s, &parts, st, &qp_status, &qp_iter);
         qp_iter_sum += qp_iter;
         if (fb == ACADOS_QP_FAILURE && ws == 2) {
             /* the warm-start duals / slacks were no valid start (HPIPM min-step): the same QP
              * again from the primal warm start (a failed QP leaves the iterate as it was) */
             ws = 1;
             ocp_nlp_solver_opts_set(s->config, s->opts, "qp_warm_start", &ws);
-            fb = ocp_nlp_solve(s->solver, s->in, s->out);
-            add_stats_times(s, st, false, true);
-            ocp_nlp_get(s->config, s->solver, "qp_status", &qp_status);
-            ocp_nlp_get(s->config, s->solver, "qp_iter", &qp_iter);
+            fb = driven_feedback(s, &parts, st, &qp_status, &qp_iter);
             qp_iter_sum += qp_iter;
         }
         qp_total += qp_iter_sum;
@@ -241,8 +320,6 @@ static int solve_driven(cfmpc_solver *s, double *st)
         s->duals_valid = true;
         if (rti) status = ACADOS_SUCCESS;
     }
-    int phase0 = 0;
-    ocp_nlp_solver_opts_set(s->config, s->opts, "rti_phase", &phase0);
     st[S_sqp_iter] = k;
     st[S_qp_iter] = qp_total;
     st[S_lm] = lm;
