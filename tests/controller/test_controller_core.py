@@ -192,3 +192,18 @@ def test_plan_and_log_carry_the_acting_wrenches(robot):
             np.testing.assert_array_equal(res.predicted["u_wb"][k, cols], want)
             np.testing.assert_array_equal(ctl._plan[3][k][cols], want)
     assert np.any(solved[~contact[: ctl.n_wb, 0], nj:nj + 6] != 0.0)  # free, as solved
+
+
+def test_uncondensed_qp_path_keeps_the_cascade_ticks(robot):
+    """The cascade's ticks with HPIPM on the reduced QP directly equal those through acados'
+    partial condensing: torques, HPIPM iterations."""
+    q, v = robot.q_stand.copy(), np.zeros(robot.nv)
+    out = []
+    for direct in (1, 0):
+        ctl = Controller(robot, load_config())
+        assert ctl.solver._lib.cfmpc_set_qp_uncondensed(ctl.solver._h(), direct) == 0
+        out.append([ctl.step(0.01 * k, q, v) for k in range(6)])
+    for a, b in zip(*out, strict=True):
+        assert a.ok and b.ok
+        np.testing.assert_array_equal(a.stats["qp_iter"], b.stats["qp_iter"])
+        np.testing.assert_allclose(a.tau, b.tau, rtol=0, atol=1e-9)

@@ -349,3 +349,29 @@ def test_adaptive_lm_term_is_scaled_by_the_cost_of_the_iterate(toy, cache_dir):
     assert first.cost > 0
     assert lm0 == pytest.approx(opts.adaptive_lm_obj_scalar * opts.adaptive_lm_mu0 * first.cost,
                                 rel=1e-12)
+
+
+def test_uncondensed_qp_path_equals_acados_partial_condensing(toy, cache_dir):
+    """With a condensing horizon of N the driven SQP hands HPIPM the reduced QP itself instead
+    of partial condensing's copy of it: the same iterates, multipliers and HPIPM iterations,
+    over solves with dual warm starts and a dual reset."""
+    opts = SolverOptions(**{**TIGHT, "max_iter": 4}, qp_warm_start=2, first_qp_warm_start=2)
+    runs = []
+    for direct in (1, 0):
+        with make(toy, opts, cache_dir) as s:
+            assert s._lib.cfmpc_set_qp_uncondensed(s._h(), direct) == 0
+            out = []
+            for k, scale in enumerate((1.0, 0.9, 0.8, 1.0)):
+                if k == 3:
+                    s.reset_duals()
+                s.data.set_x0(X0 * scale)
+                res = s.solve()
+                out.append((res, s.get("lam"), s.get("pi")))
+            runs.append(out)
+    for (a, lam_a, pi_a), (b, lam_b, pi_b) in zip(*runs, strict=True):
+        assert a.status == b.status and a.sqp_iter == b.sqp_iter and a.qp_iter == b.qp_iter
+        assert max_error(a, b) < 1e-12
+        np.testing.assert_allclose(lam_a, lam_b, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(pi_a, pi_b, rtol=0, atol=1e-10)
+    with make(toy, opts.replace(qp_cond_n=1), cache_dir) as s:
+        assert s._lib.cfmpc_set_qp_uncondensed(s._h(), 1) == -2  # only without condensing

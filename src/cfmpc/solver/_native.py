@@ -114,6 +114,8 @@ def _load() -> tuple[ctypes.CDLL, dict[str, MappingProxyType[str, int]]]:
     lib.cfmpc_set_max_iter.argtypes = [vp, ctypes.c_int]
     lib.cfmpc_qp_hessian.restype = ctypes.c_int
     lib.cfmpc_qp_hessian.argtypes = [vp, ctypes.c_int, vp]
+    lib.cfmpc_set_qp_uncondensed.restype = ctypes.c_int
+    lib.cfmpc_set_qp_uncondensed.argtypes = [vp, ctypes.c_int]
     lib.cfmpc_reset_duals.restype = None
     lib.cfmpc_reset_duals.argtypes = [vp]
     return lib, tabs

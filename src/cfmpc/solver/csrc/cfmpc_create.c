@@ -254,6 +254,8 @@ static void apply_options(cfmpc_solver *s)
     const double *d = s->dopt;
     int cond_n = io[IO_qp_cond_n] > 0 ? io[IO_qp_cond_n] : s->N;
     ocp_nlp_solver_opts_set(c, o, "qp_cond_N", &cond_n);
+    /* no condensing: the driven SQP skips partial condensing's copies (cfmpc_solve.c) */
+    s->qp_uncondensed = cond_n == s->N;
     ocp_nlp_solver_opts_set(c, o, "qp_hpipm_mode", (void *)hpipm_mode_name(io[IO_hpipm_mode]));
     ocp_nlp_solver_opts_set(c, o, "globalization",
                             (void *)(io[IO_globalization] ? "merit_backtracking" : "fixed_step"));

@@ -147,6 +147,7 @@ typedef struct cfmpc_solver {
     void *proj_work;             /* workspace of the cfmpc projection (regularize = 2) */
     double *proj_mat;            /* one stage's Hessian block, column-major */
     int sqp_iter;                /* the driven SQP's iteration (acados' memory points here) */
+    bool qp_uncondensed;         /* condensing horizon N: HPIPM on the reduced QP directly */
     char err[CFMPC_ERRLEN];
 } cfmpc_solver;
 

@@ -28,6 +28,11 @@
 #include <unistd.h>
 
 #include "acados/ocp_nlp/ocp_nlp_sqp_rti.h"
+#include "acados/ocp_qp/ocp_qp_hpipm.h"
+#include "acados/ocp_qp/ocp_qp_partial_condensing.h"
+#include "acados/ocp_qp/ocp_qp_xcond_solver.h"
+#include "hpipm_d_ocp_qp_ipm.h"
+#include "hpipm_d_ocp_qp_red.h"
 #include "blasfeo_d_aux.h"
 #include "cfmpc_glue.h"
 #include "cfmpc_project.h"
@@ -171,6 +176,45 @@ static void driven_prepare(cfmpc_solver *s, const nlp_parts *n, double *st)
     st[S_time_tot] += t;
 }
 
+/* The QP without partial condensing's copies. With a condensing horizon of N, acados'
+ * partial condensing copies every stage's QP matrices into a block QP of the same shape
+ * (and the solution back): ~0.09 ms per QP here. This runs its other steps on the same
+ * data: the reduction of the x0 equalities, HPIPM on the reduced QP (the xcond memory's
+ * red_qp / red_sol, where the expansion would have put HPIPM's solution, so the dual warm
+ * start sees the same values), the restoration into the NLP's QP solution. Returns what
+ * acados' HPIPM interface returns; *t_call: HPIPM's time (s). */
+static int qp_uncondensed(const nlp_parts *n, double *t_call)
+{
+    ocp_nlp_memory *mem = n->mem;
+    ocp_qp_xcond_solver_memory *xm = mem->qp_solver_mem;
+    ocp_qp_xcond_solver_opts *xo = n->opts->qp_solver_opts;
+    ocp_qp_partial_condensing_memory *pm = xm->xcond_memory;
+    ocp_qp_partial_condensing_opts *po = xo->xcond_opts;
+    ocp_qp_hpipm_memory *hm = xm->solver_memory;
+    ocp_qp_hpipm_opts *ho = xo->qp_solver_opts;
+    ocp_qp_in *red = pm->red_qp;
+    ocp_qp_out *sol = pm->red_sol;
+    d_ocp_qp_reduce_eq_dof(mem->qp_in, red, po->hpipm_red_opts, pm->hpipm_red_work);
+    /* as acados' HPIPM interface: the primal start is the zero step */
+    for (int i = 0; i <= red->dim->N; i++)
+        blasfeo_dvecse(red->dim->nu[i] + red->dim->nx[i] + 2 * red->dim->ns[i], 0.0,
+                       sol->ux + i, 0);
+    double t0 = now_s();
+    d_ocp_qp_ipm_solve(red, sol, ho->hpipm_opts, hm->hpipm_workspace);
+    *t_call = now_s() - t0;
+    int hs = 0;
+    d_ocp_qp_ipm_get_status(hm->hpipm_workspace, &hs);
+    hm->status = hs;
+    hm->iter = hm->hpipm_workspace->iter;
+    d_ocp_qp_restore_eq_dof(mem->qp_in, sol, mem->qp_out, po->hpipm_red_opts,
+                            pm->hpipm_red_work);
+    qp_info *info = (qp_info *)mem->qp_out->misc;
+    info->num_iter = hm->iter;
+    info->solve_QP_time = *t_call;
+    info->t_computed = 1;
+    return hs == 0 ? ACADOS_SUCCESS : hs == 1 ? ACADOS_MAXITER : hs == 2 ? ACADOS_MINSTEP : hs;
+}
+
 /* The QP at the current linearisation and, if it was solved, the full step; returns
  * ACADOS_SUCCESS or ACADOS_QP_FAILURE, the QP solver's own status in *qp_status and its
  * iterations in *qp_iter. */
@@ -187,10 +231,16 @@ static int driven_feedback(cfmpc_solver *s, const nlp_parts *n, double *st, int 
     c->regularize->regularize_hessian(c->regularize, n->dims->regularize, n->opts->regularize,
                                       mem->regularize_mem);
     double t2 = now_s();
-    int status = qp->evaluate(qp, n->dims->qp_solver, mem->qp_in, mem->qp_out,
+    double t_call = 0.0;
+    int status;
+    if (s->qp_uncondensed) {
+        status = qp_uncondensed(n, &t_call);
+    } else {
+        status = qp->evaluate(qp, n->dims->qp_solver, mem->qp_in, mem->qp_out,
                               n->opts->qp_solver_opts, mem->qp_solver_mem, n->work->qp_work);
-    double t3 = now_s(), t_call = 0.0;
-    qp->memory_get(qp, mem->qp_solver_mem, "time_qp_solver_call", &t_call);
+        qp->memory_get(qp, mem->qp_solver_mem, "time_qp_solver_call", &t_call);
+    }
+    double t3 = now_s();
     c->regularize->correct_dual_sol(c->regularize, n->dims->regularize, n->opts->regularize,
                                     mem->regularize_mem);
     double t4 = now_s();
@@ -417,6 +467,18 @@ int cfmpc_iter_stats(cfmpc_solver *s, double *out, int rows)
     int n = rows < s->iter_rows ? rows : s->iter_rows;
     memcpy(out, s->iter_stats, sizeof(double) * (size_t)n * IC_COUNT);
     return n;
+}
+
+/* Diagnostics: 0 sends the driven SQP's QPs through acados' partial condensing even with a
+ * condensing horizon of N (the path qp_uncondensed replaces), 1 back. Returns 0, -2 for 1
+ * with a shorter condensing horizon, -1 for no solver. */
+int cfmpc_set_qp_uncondensed(cfmpc_solver *s, int on)
+{
+    if (!s) return -1;
+    int cond_n = s->iopt[IO_qp_cond_n] > 0 ? s->iopt[IO_qp_cond_n] : s->N;
+    if (on && cond_n != s->N) return -2;
+    s->qp_uncondensed = on != 0;
+    return 0;
 }
 
 /* Changes the SQP iteration budget (1 .. the value at creation). */
