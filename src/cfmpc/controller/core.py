@@ -281,6 +281,11 @@ class Controller:
             res = None
             error = str(exc)
         t_solve = time.perf_counter()
+        u_acting = None
+        if res is not None:
+            u_acting = res.u_flat.copy()
+            idx, rows, sides = self._wrench_at
+            u_acting[idx] *= tick.contact[rows, sides]
         ok = res is not None and res.status in (0, 2) and bool(
             np.isfinite(self.solver.last_u).all())
         fallback = None
@@ -288,9 +293,6 @@ class Controller:
             tau = res.u[0][: self.robot.nj].copy()
             # the warm start keeps the solution; plan and log get the acting wrenches (swing: 0)
             self._plan_x, self._plan_u = res.x_flat, res.u_flat
-            u_acting = res.u_flat.copy()
-            idx, rows, sides = self._wrench_at
-            u_acting[idx] *= tick.contact[rows, sides]
             self._plan = (t, q.copy(), res.x, [u_acting[sl] for sl in self._u_stages])
             self.failures = 0
         else:
@@ -315,7 +317,7 @@ class Controller:
         predicted = {}
         if res is not None:
             # the phases' stages are contiguous in the flat solution: (stages, size) views
-            flats = {"x_flat": res.x_flat, "u_flat": u_acting if ok else res.u_flat}
+            flats = {"x_flat": res.x_flat, "u_flat": u_acting}
             predicted = {name: flats[flat][sl].reshape(rows, -1)
                          for name, flat, sl, rows in self._predicted_views}
         qp_iter = np.full(self.cfg.solver.max_iter, np.nan)
