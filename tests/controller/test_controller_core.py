@@ -172,9 +172,8 @@ def test_integral_action_measures_the_heading_frame_velocity_of_a_tilted_base(co
 
 
 def test_plan_and_log_carry_the_acting_wrenches(robot):
-    """A swing foot's wrench does not act (contact parameter 0 in the dynamics): the plan and
-    the logged prediction carry 0 there and the solution elsewhere; the warm start keeps the
-    solution."""
+    """A swing foot's wrench does not act (contact parameter 0 in the dynamics): the plan, the
+    logged prediction and the next warm start carry 0 there and the solution elsewhere."""
     ctl = Controller(robot, load_config())
     q, v = robot.q_stand.copy(), np.zeros(robot.nv)
     ctl.step(0.0, q, v)
@@ -184,14 +183,16 @@ def test_plan_and_log_carry_the_acting_wrenches(robot):
     contact = ctl.references.tick(0.25, q, v, ctl.linearization.jc,
                                   ctl.linearization.sole_rot).contact
     assert not contact[0, 0] and contact[0, 1]
-    solved = ctl._plan_u[: ctl.n_wb * nu].reshape(ctl.n_wb, nu)
+    solved = ctl.solver.last_u[: ctl.n_wb * nu].reshape(ctl.n_wb, nu)
+    warm = ctl._plan_u[: ctl.n_wb * nu].reshape(ctl.n_wb, nu)
     for k in range(ctl.n_wb):
         for side in range(2):
             cols = slice(nj + 6 * side, nj + 6 * side + 6)
             want = solved[k, cols] if contact[k, side] else np.zeros(6)
             np.testing.assert_array_equal(res.predicted["u_wb"][k, cols], want)
             np.testing.assert_array_equal(ctl._plan[3][k][cols], want)
-    assert np.any(solved[~contact[: ctl.n_wb, 0], nj:nj + 6] != 0.0)  # free, as solved
+            np.testing.assert_array_equal(warm[k, cols], want)
+    assert np.any(solved[~contact[: ctl.n_wb, 0], nj:nj + 6] != 0.0)  # free in the solve
 
 
 def test_uncondensed_qp_path_keeps_the_cascade_ticks(robot):

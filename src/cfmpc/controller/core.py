@@ -109,7 +109,8 @@ class Controller:
                 ("x_srb", "x_flat", slice(x0s, x0s + (n_srb + 1) * nx_s), n_srb + 1),
                 ("u_srb", "u_flat", slice(u0s, u0s + n_srb * nu_s), n_srb)]
         # every stage's wrench entries in the concatenated u, with its gait row and side: a
-        # swing foot's wrench does not act (the model's contact parameter), the plan zeroes it
+        # swing foot's wrench does not act (the model's contact parameter), the plan and the
+        # warm start zero it
         # (gait rows: WB stage k is row k, SRB stage k row n_wb + k, as in the term writer)
         w_idx, w_row, w_side = [], [], []
         u_off = 0
@@ -291,8 +292,11 @@ class Controller:
         fallback = None
         if ok:
             tau = res.u[0][: self.robot.nj].copy()
-            # the warm start keeps the solution; plan and log get the acting wrenches (swing: 0)
-            self._plan_x, self._plan_u = res.x_flat, res.u_flat
+            # plan, log and warm start carry the acting wrenches (swing: 0). Warm-starting a
+            # swing wrench at its free, solved value (stale stance forces) made the node that
+            # touches down start from them: on the 60 s walks at (0.6, +-0.2, +-0.6) the robot
+            # fell (robustness suite, 2026-12-16); from 0 it walks as before the change
+            self._plan_x, self._plan_u = res.x_flat, u_acting
             self._plan = (t, q.copy(), res.x, [u_acting[sl] for sl in self._u_stages])
             self.failures = 0
         else:
