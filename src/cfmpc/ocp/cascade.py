@@ -19,7 +19,7 @@ Contact: a swing foot's wrench is multiplied by the node's contact parameter (0)
 dynamics and its cone and f_z rows are open, instead of pinning it to 0 with the equality box
 0 <= f_z <= 0 (whose multipliers grow without bound in HPIPM and ruin every dual warm start).
 The optimum is the same (the swing wrench acts nowhere); the value of that free variable is
-meaningless, and the controller reports contact x wrench.
+meaningless: the controller reports and warm-starts contact x wrench.
 
 Conventions: WB contact wrenches are expressed in each sole frame (the Jacobians are Pinocchio
 LOCAL sole-frame Jacobians at q0), so the rectangular wrench cone applies in closed form; SRB
