@@ -58,8 +58,8 @@ class SolverOptions(Section):
         fails from its dual warm start (HPIPM min-step) again from the primal one.
     first_qp_warm_start: the first QP of a solve uses at most this warm start (its duals are the
         previous solve's, whose constraints moved with the new state). On the walk, with
-        open bounds masked and swing wrenches free, 2 needs 9.4 HPIPM iterations per tick, 1
-        needs 12.5 (docs/results/speed/README.md).
+        open bounds masked and swing wrenches free, 2 needs 10.0 HPIPM iterations per tick, 1
+        needs 12.6 (docs/results/speed/README.md).
     warm_start_first_qp: warm start also the first QP of a solve (from the previous solution).
     levenberg_marquardt: fixed LM term (used when adaptive_lm is False), scaled by Ts per stage.
     adaptive_lm, adaptive_lm_mu0, adaptive_lm_mu_min, adaptive_lm_lam, adaptive_lm_obj_scalar:
