@@ -101,8 +101,7 @@ def test_warm_start_is_the_previous_plan_moved_in_time(robot):
         ctl = Controller(robot, cfg.replace_dotted({"controller.warm_start_shift": shift}))
         q, v = robot.q_stand.copy(), np.zeros(robot.nv)
         assert ctl.step(0.0, q, v).ok
-        xs = ctl._plan[2]
-        us = [ctl._plan_u[sl] for sl in ctl._u_stages]  # the solution (swing wrenches as solved)
+        _, _, xs, us = ctl._plan
         x, u = ctl._time_shifted(0.01)  # 10 ms later: half a WB node, a tenth of an SRB node
         n_wb, n_srb = ctl.n_wb, ctl.n_srb
         f_wb, f_srb = (0.01 / ctl.models.dt_wb, 0.01 / ctl.models.dt_srb) if shift else (0, 0)

@@ -111,12 +111,11 @@ class Controller:
         # every stage's wrench entries in the concatenated u, with its gait row and side: a
         # swing foot's wrench does not act (the model's contact parameter), the plan and the
         # warm start zero it
-        # (gait rows: WB stage k is row k, SRB stage k row n_wb + k, as in the term writer)
         w_idx, w_row, w_side = [], [], []
         u_off = 0
         for st in self.problem.stages:
             if st.nu:
-                row = st.k if st.model.name == "wb" else n_wb + st.k
+                row = self.writer.gait_rows[st.model.name].start + st.k
                 for side_k, side in enumerate(SIDES):
                     sl = st.model.u_layout.slice(f"w_{side}")
                     w_idx += range(u_off + sl.start, u_off + sl.stop)
@@ -124,9 +123,6 @@ class Controller:
                     w_side += [side_k] * (sl.stop - sl.start)
             u_off += st.nu
         self._wrench_at = (np.array(w_idx), np.array(w_row), np.array(w_side))
-        u_ends = np.cumsum([0] + [st.nu for st in self.problem.stages])
-        self._u_stages = [slice(int(a), int(b)) for a, b in zip(u_ends[:-1], u_ends[1:],
-                                                               strict=True)]
         self._phase_dt = {"x_wb": self.models.dt_wb, "u_wb": self.models.dt_wb,
                           "x_srb": self.models.dt_srb, "u_srb": self.models.dt_srb}
         self.reset(0.0, robot.q_stand, np.zeros(nv))
@@ -282,22 +278,21 @@ class Controller:
             res = None
             error = str(exc)
         t_solve = time.perf_counter()
-        u_acting = None
         if res is not None:
-            u_acting = res.u_flat.copy()
+            # the acting wrenches (a swing foot's: 0) in the result's own copy of u (res.u
+            # views it), for the plan, the log and the warm start. Warm-starting a swing
+            # wrench at its free, solved value (stale stance forces) made the node that
+            # touches down start from them: on the 60 s walks at (0.6, +-0.2, +-0.6) the robot
+            # fell (robustness suite, 2026-12-16); from 0 it walks as before the change
             idx, rows, sides = self._wrench_at
-            u_acting[idx] *= tick.contact[rows, sides]
+            res.u_flat[idx] *= tick.contact[rows, sides]
         ok = res is not None and res.status in (0, 2) and bool(
             np.isfinite(self.solver.last_u).all())
         fallback = None
         if ok:
             tau = res.u[0][: self.robot.nj].copy()
-            # plan, log and warm start carry the acting wrenches (swing: 0). Warm-starting a
-            # swing wrench at its free, solved value (stale stance forces) made the node that
-            # touches down start from them: on the 60 s walks at (0.6, +-0.2, +-0.6) the robot
-            # fell (robustness suite, 2026-12-16); from 0 it walks as before the change
-            self._plan_x, self._plan_u = res.x_flat, u_acting
-            self._plan = (t, q.copy(), res.x, [u_acting[sl] for sl in self._u_stages])
+            self._plan_x, self._plan_u = res.x_flat, res.u_flat
+            self._plan = (t, q.copy(), res.x, res.u)
             self.failures = 0
         else:
             self.failures += 1
@@ -321,8 +316,7 @@ class Controller:
         predicted = {}
         if res is not None:
             # the phases' stages are contiguous in the flat solution: (stages, size) views
-            flats = {"x_flat": res.x_flat, "u_flat": u_acting}
-            predicted = {name: flats[flat][sl].reshape(rows, -1)
+            predicted = {name: getattr(res, flat)[sl].reshape(rows, -1)
                          for name, flat, sl, rows in self._predicted_views}
         qp_iter = np.full(self.cfg.solver.max_iter, np.nan)
         if res is not None:

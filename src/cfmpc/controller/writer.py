@@ -47,6 +47,8 @@ class TermWriter:
             rows.update(srb=slice(n_wb, n_wb + n_srb), terminal=slice(n_wb + n_srb,
                                                                        n_wb + n_srb + 1))
             phase_of.update(srb="srb", terminal="srb")
+        #: the gait rows (of the tick's arrays) of each model's stages
+        self.gait_rows: dict[str, slice] = rows
         dq_joints = models.wb.x_layout.slice("dq_joints")
         n1, rows_wb, nj = n_wb + n_srb + 1, n_wb + 1, dq_joints.stop - dq_joints.start
         syms, in_shapes, tick = [], [], SimpleNamespace()

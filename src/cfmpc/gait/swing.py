@@ -15,12 +15,16 @@ import numpy as np
 __all__ = ["swing_height", "swing_arc", "swing_arc_sx"]
 
 
-def swing_height(s: np.ndarray | float, clearance: float) -> np.ndarray:
-    """Foot height ``h(s)`` (m) for the swing phase ``s`` in [0, 1] and apex ``clearance`` (m)."""
-    s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+def _arc(s, clearance: float, swing_time: float):
+    """(h, vz) of a phase already clipped to [0, 1]: numpy arrays or CasADi SX alike."""
     b = s * (1.0 - s)
     b2 = b * b
-    return (64.0 * clearance) * b2 * b
+    return (64.0 * clearance) * b2 * b, (192.0 * clearance / swing_time) * b2 * (1.0 - 2.0 * s)
+
+
+def swing_height(s: np.ndarray | float, clearance: float) -> np.ndarray:
+    """Foot height ``h(s)`` (m) for the swing phase ``s`` in [0, 1] and apex ``clearance`` (m)."""
+    return _arc(np.clip(np.asarray(s, dtype=float), 0.0, 1.0), clearance, 1.0)[0]
 
 
 def swing_arc(
@@ -30,19 +34,9 @@ def swing_arc(
 
     ``clearance``: apex height (m); ``swing_time``: swing duration (s).
     """
-    s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
-    b = s * (1.0 - s)
-    b2 = b * b
-    h = (64.0 * clearance) * b2 * b
-    vz = (192.0 * clearance / swing_time) * b2 * (1.0 - 2.0 * s)
-    return h, vz
+    return _arc(np.clip(np.asarray(s, dtype=float), 0.0, 1.0), clearance, swing_time)
 
 
 def swing_arc_sx(s: ca.SX, clearance: float, swing_time: float) -> tuple[ca.SX, ca.SX]:
     """:func:`swing_arc` of a symbolic phase (the same operations)."""
-    s = ca.fmin(ca.fmax(s, 0.0), 1.0)
-    b = s * (1.0 - s)
-    b2 = b * b
-    h = (64.0 * clearance) * b2 * b
-    vz = (192.0 * clearance / swing_time) * b2 * (1.0 - 2.0 * s)
-    return h, vz
+    return _arc(ca.fmin(ca.fmax(s, 0.0), 1.0), clearance, swing_time)

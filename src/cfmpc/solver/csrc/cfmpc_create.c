@@ -252,7 +252,7 @@ static void apply_options(cfmpc_solver *s)
     void *o = s->opts;
     const int *io = s->iopt;
     const double *d = s->dopt;
-    int cond_n = io[IO_qp_cond_n] > 0 ? io[IO_qp_cond_n] : s->N;
+    int cond_n = COND_N(s);
     ocp_nlp_solver_opts_set(c, o, "qp_cond_N", &cond_n);
     /* no condensing: the driven SQP skips partial condensing's copies (cfmpc_solve.c) */
     s->qp_uncondensed = cond_n == s->N;

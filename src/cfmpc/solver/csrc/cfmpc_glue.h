@@ -152,6 +152,8 @@ typedef struct cfmpc_solver {
 } cfmpc_solver;
 
 #define DIM(s, name, i) ((s)->dim[DIM_##name][i])
+/* The partial condensing horizon (qp_cond_n; 0 = N). */
+#define COND_N(s) ((s)->iopt[IO_qp_cond_n] > 0 ? (s)->iopt[IO_qp_cond_n] : (s)->N)
 /* Parameter size of stage i's generated functions: p, and with the external cost form
  * (cost_external) yref and the diagonal of W after it. */
 #define FUN_NP(s, i) (DIM(s, np, i) + ((s)->iopt[IO_cost_external] ? 2 * DIM(s, ny, i) : 0))

@@ -475,8 +475,7 @@ int cfmpc_iter_stats(cfmpc_solver *s, double *out, int rows)
 int cfmpc_set_qp_uncondensed(cfmpc_solver *s, int on)
 {
     if (!s) return -1;
-    int cond_n = s->iopt[IO_qp_cond_n] > 0 ? s->iopt[IO_qp_cond_n] : s->N;
-    if (on && cond_n != s->N) return -2;
+    if (on && COND_N(s) != s->N) return -2;
     s->qp_uncondensed = on != 0;
     return 0;
 }
