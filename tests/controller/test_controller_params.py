@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
 from cfmpc.controller import Linearization
+from cfmpc.errors import CfmpcError
 
 
 def test_update_matches_the_robots_terms(heron):
@@ -36,3 +38,17 @@ def test_update_matches_the_robots_terms(heron):
         np.testing.assert_allclose(srb[nq + 1:nq + 10].reshape(3, 3, order="F"),
                                    np.linalg.inv(robot.srb_terms(q).inertia_com_base),
                                    rtol=1e-10)
+
+
+def test_bind_checks_the_buffers_and_update_bound_writes_them(heron):
+    lin = Linearization(heron)
+    wb, srb = lin.update(heron.q_stand, np.zeros(heron.nv))
+    with pytest.raises(CfmpcError, match="update_bound before bind"):
+        lin.update_bound(heron.q_stand, np.zeros(heron.nv))
+    with pytest.raises(CfmpcError, match=r"srb_out must be a float64 array of shape"):
+        lin.bind(np.zeros(wb.size), np.zeros(srb.size + 1))
+    out_wb, out_srb = np.full(wb.size, np.nan), np.full(srb.size, np.nan)
+    lin.bind(out_wb, out_srb)
+    lin.update_bound(heron.q_stand, np.zeros(heron.nv))
+    np.testing.assert_array_equal(out_wb, wb)
+    np.testing.assert_array_equal(out_srb, srb)

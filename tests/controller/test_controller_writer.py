@@ -132,3 +132,26 @@ def test_open_cone_floor_writes_the_never_active_side_open(parts):
     assert tick.contact[:m.n_wb, 1].all()
     assert np.isneginf(_rows(data, "wb", "lg", g, "cone")).all()
     np.testing.assert_array_equal(_rows(data, "wb", "ug", g, "cone")[:, 16:], 0.0)
+
+
+@pytest.mark.parametrize("t", [0.05, 0.25, 0.37, 0.61])
+def test_the_bound_chain_writes_what_the_tick_path_writes(parts, t):
+    """Linearization.update_bound -> References.tick_bound -> TermWriter.write_bound (the
+    controller's path, in place) gives the data of update -> tick -> write, entry for entry."""
+    robot = parts.robot
+    rng = np.random.default_rng(int(t * 100))
+    q = integrate(robot.q_stand, 0.02 * rng.standard_normal(robot.nv))
+    v = 0.1 * rng.standard_normal(robot.nv)
+    tick, ref = parts.tick(t, q, v)
+    data = parts.problem.default_data()
+    fields = parts.writer.bind(data)
+    parts.lin.bind(fields["wb_params"], fields.get("srb_params"))
+    parts.references.bind(fields)
+    parts.lin.update_bound(q, v)
+    parts.references.tick_bound(t, q, v, parts.lin.jc, parts.lin.sole_rot)
+    parts.writer.write_bound()
+    for group, arrays in ref.arrays.items():
+        for f, a in arrays.items():
+            np.testing.assert_array_equal(data.arrays[group][f], a, err_msg=f"{group}.{f}")
+    np.testing.assert_array_equal(fields["contact"], tick.contact.astype(float))
+    assert data.dirty >= set(ref.dirty)

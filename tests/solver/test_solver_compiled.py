@@ -72,3 +72,24 @@ def test_call_into_writes_the_given_arrays(tmp_path):
         cf.call_into([a, b], [y1, np.zeros((3, 2), order="F")])
     with pytest.raises(SolverError, match="2 outputs expected"):
         cf.call_into([a, b], [y1])
+
+
+def test_bound_outputs_read_the_input_buffers_in_place(tmp_path):
+    f, ins, outs = _toy()
+    cf = CompiledFunction(f, ins, outs, tmp_path)
+    with pytest.raises(SolverError, match="run_bound before bind"):
+        cf.run_bound()
+    with pytest.raises(SolverError, match="output 0 must be a C-contiguous float64"):
+        cf.bind([np.zeros(3), np.zeros((3, 2))])
+    y1, y2 = np.zeros(2), np.zeros((3, 2))
+    cf.bind([y1, y2])
+    a_buf, b_buf = cf.inputs
+    a, b = np.arange(6.0).reshape(2, 3), np.array([1.0, -1.0, 0.5])
+    a_buf[...], b_buf[...] = a, b  # a producer writes in place
+    cf.run_bound()
+    ref1, ref2 = cf(a, b)  # a plain call in between does not move the bound outputs
+    np.testing.assert_array_equal(y1, ref1)
+    np.testing.assert_array_equal(y2, ref2)
+    b_buf[0] = 3.0
+    cf.run_bound()
+    np.testing.assert_array_equal(y1, cf(a, np.array([3.0, -1.0, 0.5]))[0])

@@ -84,6 +84,12 @@ class Controller:
                                  cache_dir=cache_dir)
         self.solver = Solver(self.problem, cfg.solver, cache_dir=cache_dir)
         self.data = self.solver.data
+        # the tick's chain, bound once: the linearization and the reference function write
+        # into the term writer's input buffers, the term writer into the solver data
+        self._tick_fields = self.writer.bind(self.data)
+        self.linearization.bind(self._tick_fields["wb_params"],
+                                self._tick_fields.get("srb_params"))
+        self.references.bind(self._tick_fields)
         self.rate_hz = cfg.controller.rate_hz
         self.n_wb, self.n_srb = self.models.n_wb, self.models.n_srb
         self._sole_body = self.kin.function(["sole_position_body"], name="sole_body")
@@ -259,10 +265,11 @@ class Controller:
         if self._delay > 0.0 and self._plan is not None:
             t, q, v = self._predict(t, q, v, self._delay)
         lin = self.linearization
-        wb_par, srb_par = lin.update(q, v, srb=self.n_srb > 0)
+        lin.update_bound(q, v)
         t_lin = time.perf_counter()
-        tick = self.references.tick(t, q, v, lin.jc, lin.sole_rot)
-        self.writer.write(self.data, tick, wb_par, srb_par)
+        self.references.tick_bound(t, q, v, lin.jc, lin.sole_rot)
+        self.writer.write_bound()
+        contact = self._tick_fields["contact"]  # (horizon rows, 2), 1.0 / 0.0
         self._x0[self.robot.nv:] = v
         self.solver.data.set_x0(self._x0)
         if self._plan is None:
@@ -285,7 +292,7 @@ class Controller:
             # touches down start from them: on the 60 s walks at (0.6, +-0.2, +-0.6) the robot
             # fell (robustness suite, 2026-12-16); from 0 it walks as before the change
             idx, rows, sides = self._wrench_at
-            res.u_flat[idx] *= tick.contact[rows, sides]
+            res.u_flat[idx] *= contact[rows, sides]
         ok = res is not None and res.status in (0, 2) and bool(
             np.isfinite(self.solver.last_u).all())
         fallback = None
@@ -326,7 +333,7 @@ class Controller:
             sqp_iter=int(res.sqp_iter) if res is not None else 0,
             cost=float(res.cost) if res is not None else math.nan, solve_s=t_end - t_start,
             timing=timing, fallback=fallback, predicted=predicted,
-            contact_plan=tick.contact[0].copy(), stats={"qp_iter": qp_iter},
+            contact_plan=contact[0] > 0.5, stats={"qp_iter": qp_iter},
         )
 
 

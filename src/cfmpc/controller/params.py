@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from cfmpc.errors import CfmpcError
 from cfmpc.robot import Robot
 
 __all__ = ["Linearization"]
@@ -40,13 +41,53 @@ class Linearization:
         self._ids = [robot.sole_frame_ids[s] for s in SIDES]
         self._rhs = np.zeros((robot.nv, robot.B.shape[1] + 12 + 1))
         self._rhs[:, : robot.B.shape[1]] = robot.B
+        self._sol = np.empty_like(self._rhs)
+        nq, nv = robot.nq, robot.nv
+        self._sizes = (nq + nv * (self._rhs.shape[1] - 1) + nv + 12 * nv + 2, nq + 15)
+        self._bound: tuple | None = None
         self.jc: list[np.ndarray] = []
         self.sole_rot: list[np.ndarray] = []
         self._ws = robot.dynamics_data()  # for the occasional terms outside update()
 
     def update(self, q0: np.ndarray, v0: np.ndarray, srb: bool = True
                ) -> tuple[np.ndarray, np.ndarray | None]:
-        """(p of the WB / transition nodes, p of the SRB / terminal nodes or None)."""
+        """(p of the WB / transition nodes, p of the SRB / terminal nodes or None), fresh
+        arrays."""
+        wb = np.empty(self._sizes[0])
+        out = np.empty(self._sizes[1]) if srb else None
+        self._compute(q0, v0, self._views(wb, out))
+        return wb, out
+
+    def bind(self, wb_out: np.ndarray, srb_out: np.ndarray | None = None) -> None:
+        """Make :meth:`update_bound` write the WB (and SRB) parameters into these arrays
+        (float64, of the layouts' sizes), e.g. the term writer's input buffers."""
+        for name, a, size in (("wb", wb_out, self._sizes[0]), ("srb", srb_out, self._sizes[1])):
+            if a is not None and (a.shape != (size,) or a.dtype != np.float64):
+                raise CfmpcError(f"Linearization.bind: {name}_out must be a float64 array "
+                                 f"of shape ({size},), got {a.dtype} {a.shape}")
+        self._bound = self._views(wb_out, srb_out)
+
+    def update_bound(self, q0: np.ndarray, v0: np.ndarray) -> None:
+        """:meth:`update` into the bound arrays (:meth:`bind`)."""
+        if self._bound is None:
+            raise CfmpcError("Linearization.update_bound before bind")
+        self._compute(q0, v0, self._bound)
+
+    def _views(self, wb: np.ndarray, srb: np.ndarray | None) -> tuple:
+        """Views of the parameter vectors' blocks: wb [q0, A (columns), -a0, J_l, J_r (column
+        order), contact]; srb [q0, mass, I^-1 (column order), p_c, contact] or None."""
+        nq, nv = self.robot.nq, self.robot.nv
+        ncol = self._rhs.shape[1] - 1
+        k = nq + ncol * nv
+        wbv = (wb, wb[:nq], wb[nq:k].reshape(ncol, nv), wb[k:k + nv],
+               wb[k + nv:k + 7 * nv].reshape(nv, 6), wb[k + 7 * nv:k + 13 * nv].reshape(nv, 6),
+               wb[-2:])
+        if srb is None:
+            return wbv, None
+        return wbv, (srb, srb[:nq], srb[nq:nq + 1], srb[nq + 1:nq + 10].reshape(3, 3),
+                     srb[nq + 10:nq + 13], srb[nq + 13:])
+
+    def _compute(self, q0: np.ndarray, v0: np.ndarray, views: tuple) -> None:
         model, data, r = self._model, self._data, self.robot
         pin.crba(model, data, q0)  # fills M's upper triangle, which the Cholesky reads
         n = pin.nonLinearEffects(model, data, q0, v0)
@@ -61,27 +102,23 @@ class Linearization:
         rhs[:, nu + 6:nu + 12] = jr.T
         rhs[:, -1] = n + r.damping * v0
         pin.cholesky.decompose(model, data)
-        sol = pin.cholesky.computeMinv(model, data) @ rhs
-        nq, na = q0.size, sol.shape[0] * (sol.shape[1] - 1)
-        nv = sol.shape[0]
-        wb = np.empty(nq + na + nv + 2 * jl.size + 2)
-        wb[:nq] = q0
-        wb[nq:nq + na] = sol[:, :-1].ravel(order="F")
-        wb[nq + na:nq + na + nv] = -sol[:, -1]
-        k = nq + na + nv
-        wb[k:k + jl.size] = jl.ravel(order="F")
-        wb[k + jl.size:k + 2 * jl.size] = jr.ravel(order="F")
-        wb[-2:] = 1.0  # contact; the writer sets each node's
-        if not srb:
-            return wb, None
+        sol = np.matmul(pin.cholesky.computeMinv(model, data), rhs, out=self._sol)
+        (_, wq, wa, wa0, wjl, wjr, wc), srb = views
+        wq[:] = q0
+        wa[:] = sol[:, :-1].T
+        np.negative(sol[:, -1], out=wa0)
+        wjl[:] = jl.T
+        wjr[:] = jr.T
+        wc[:] = 1.0  # contact; the writer sets each node's
+        if srb is None:
+            return
+        _, sq, sm, sinv, sp, sc = srb
         y = data.Ycrb[1]  # composite inertia of the free-flyer subtree, base frame
-        out = np.empty(nq + 1 + 9 + 3 + 2)
-        out[:nq] = q0
-        out[nq] = y.mass
-        out[nq + 1:nq + 10] = _inv3(y.inertia).ravel(order="F")
-        out[nq + 10:nq + 13] = y.lever
-        out[nq + 13:] = 1.0  # contact; the writer sets each node's
-        return wb, out
+        sq[:] = q0
+        sm[0] = y.mass
+        sinv[:] = _inv3(y.inertia).T
+        sp[:] = y.lever
+        sc[:] = 1.0  # contact; the writer sets each node's
 
     def wb_params(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
         """p of the WB and transition nodes; keeps the sole Jacobians in ``jc``."""

@@ -145,11 +145,29 @@ class References:
         support_tilt_max; 0 for a sole above controller.touch_height; holding the pose of q0
         would leave an uncontrollable violation on every stance row); after a touchdown in
         the horizon the targets are the flat ground, 0."""
-        nodes, base_vel, base_height, base_xy, base_yaw = self.sampler.commanded(t)
-        out = dict(zip(TICK_OUTPUTS, self._compiled(
-            q0, v0, jc[0], jc[1], sole_rot[0], sole_rot[1], nodes, base_vel, base_height,
-            base_xy, base_yaw, self.velocity_offset), strict=True))
+        out = dict(zip(TICK_OUTPUTS, self._compiled(*self._inputs(t, q0, v0, jc, sole_rot)),
+                       strict=True))
         out["contact"] = out["contact"] > 0.5
         out["approach"] = out["approach"] > 0.5
         return Tick(t=t, q0=q0, v0=v0, sampler=self.sampler, h_max=self._h_max,
                     fz_max=self._fz_max, **out)
+
+    def _inputs(self, t, q0, v0, jc, sole_rot) -> tuple:
+        nodes, base_vel, base_height, base_xy, base_yaw = self.sampler.commanded(t)
+        return (q0, v0, jc[0], jc[1], sole_rot[0], sole_rot[1], nodes, base_vel, base_height,
+                base_xy, base_yaw, self.velocity_offset)
+
+    def bind(self, fields: dict[str, np.ndarray]) -> None:
+        """Write the tick's fields (the arrays of a :class:`Tick`, contact and approach as
+        1.0 / 0.0) into ``fields`` (name -> array, e.g. the term writer's input buffers) on
+        every :meth:`tick_bound`; h_max and fz_max, constants, are written now."""
+        self._compiled.bind([fields[name] for name in TICK_OUTPUTS])
+        for name, value in (("h_max", self._h_max), ("fz_max", self._fz_max)):
+            if name in fields:
+                fields[name][...] = value
+
+    def tick_bound(self, t: float, q0: np.ndarray, v0: np.ndarray, jc: list[np.ndarray],
+                   sole_rot: list[np.ndarray]) -> None:
+        """:meth:`tick` into the bound arrays (:meth:`bind`)."""
+        self._compiled.load_inputs(self._inputs(t, q0, v0, jc, sole_rot))
+        self._compiled.run_bound()

@@ -4,9 +4,15 @@ Each phase of the cascade (``wb``, ``transition``, ``srb``, ``terminal``) is a b
 rows; for every term its model was built from, the term's reference, per-node weight and
 per-tick bound writers (:mod:`cfmpc.ocp.terms`, CasADi expressions of the tick's fields,
 :data:`~cfmpc.ocp.terms.base.TICK_FIELDS`) fill their columns of that phase's arrays. The
-function outputs whole arrays (the model's defaults in the columns no term writes), straight
-into the data's buffers: one C call per tick. State-only constraints are inactive at the first
-node, whose state x0 fixes.
+function outputs whole arrays (the model's defaults in the columns no term writes) and every
+node's parameters (the phase's linearization with the node's contact), straight into the data's
+buffers: one C call per tick. State-only constraints are inactive at the first node, whose state
+x0 fixes.
+
+The controller's path is bound (:meth:`TermWriter.bind`): the reference function and the
+linearization write into this function's input buffers, its outputs are the data's arrays, and
+:meth:`TermWriter.write_bound` runs it with no copy. :meth:`TermWriter.write` takes a tick
+object and copies it in (tests, tools).
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
+from cfmpc.errors import SolverError
 from cfmpc.ocp.cascade import CascadeModels
 from cfmpc.ocp.data import ProblemData
 from cfmpc.ocp.model import KIND_FIELDS
@@ -25,6 +32,9 @@ from cfmpc.ocp.terms.base import TICK_FIELDS, tick_field_shape
 from cfmpc.solver.compiled import CompiledFunction, sx_array, sx_flat
 
 __all__ = ["TermWriter"]
+
+
+_INF = np.inf
 
 
 def _rows_of(default: np.ndarray, n: int) -> ca.SX:
@@ -61,12 +71,22 @@ class TermWriter:
         tick.cone_floor = -np.inf if open_cone_floor else models.geometry.cone_floor
         self._inputs = tuple(TICK_FIELDS)
         self._outputs: list[tuple[str, str]] = []
+        # state-only constraint rows of the first node: inactive (x0 fixes the state)
+        first = problem.stages[0].model
+        self._first_group = problem.stages[0].group
+        first_inactive = []
+        for kind in ("linear", "nonlinear"):
+            lay = first.kind_layout(kind)
+            idx = [lay.indices(c.name) for c in first.blocks_of(kind)
+                   if c.name in {s.name for s in models.terms[first.name][1] if not s.inputs}]
+            if idx:
+                first_inactive.append((*KIND_FIELDS[kind], np.concatenate(idx)))
         exprs, out_shapes = [], []
-        # per group: its WB-ness, its gait rows and the columns of its contact parameter
-        self._p_groups: list[tuple[str, bool, slice, slice]] = []
+        # per group: its phase's linearization, its gait rows, the columns of its contact
+        self._p_groups: list[tuple[str, str, slice, slice]] = []
         for group in problem.group_names:
             _, n, model = problem.group(group)
-            self._p_groups.append((group, model.name in ("wb", "transition"), rows[model.name],
+            self._p_groups.append((group, phase_of[model.name], rows[model.name],
                                    model.p_layout.slice("contact")))
             costs, cons = models.terms[model.name]
             weights = models.weights[phase_of[model.name]]
@@ -92,6 +112,11 @@ class TermWriter:
                                              strict=True):
                     full.setdefault(f, _rows_of(default, n))
                     full[f][:, cols] = value
+            if group == self._first_group:
+                for f_lo, f_up, idx in first_inactive:
+                    for f, side in ((f_lo, -_INF), (f_up, _INF)):
+                        if f in full:
+                            full[f][0, idx.tolist()] = side
             for f, expr in full.items():
                 self._outputs.append((group, f))
                 exprs.append(sx_flat(expr))
@@ -100,33 +125,72 @@ class TermWriter:
                          list(self._inputs), [f"{g}_{f}" for g, f in self._outputs],
                          {"cse": True})
         self._fn = CompiledFunction(fn, in_shapes, out_shapes, cache_dir)
-        # state-only constraint rows of the first node: inactive (x0 fixes the state)
-        first = problem.stages[0].model
-        self._first_group = problem.stages[0].group
-        self._first_inactive = []
-        for kind in ("linear", "nonlinear"):
-            lay = first.kind_layout(kind)
-            idx = [lay.indices(c.name) for c in first.blocks_of(kind)
-                   if c.name in {s.name for s in models.terms[first.name][1] if not s.inputs}]
-            if idx:
-                self._first_inactive.append((*KIND_FIELDS[kind], np.concatenate(idx)))
+        # the first node's inactive rows of fields the function does not write: set by
+        # _finish (nothing else writes them)
+        written = {f for g, f in self._outputs if g == self._first_group}
+        self._first_inactive = [(lo, up, idx) for lo, up, idx in first_inactive
+                                if lo not in written or up not in written]
         self._touched = tuple(sorted({"p", *(f for _, f in self._outputs),
                                       *(f for lo_up in self._first_inactive for f in lo_up[:2])}))
+        self._bound_data: ProblemData | None = None
 
     def write(self, data: ProblemData, tick, wb_params: np.ndarray,
               srb_params: np.ndarray | None) -> None:
         """References, weights, bounds and parameters of every phase for ``tick`` (an object
         with the fields of TICK_FIELDS as arrays, e.g. a controller Tick): every node gets
-        the phase's parameters with its own contact (tick.contact)."""
+        the phase's parameters (wb_params, srb_params: Linearization.update) with its own
+        contact (tick.contact)."""
         arrays = data.arrays
         self._fn.call_into([getattr(tick, name) for name in self._inputs],
                            [arrays[g][f] for g, f in self._outputs])
-        contact = tick.contact
-        for group, is_wb, rows, cols in self._p_groups:
+        pars = {"wb": wb_params, "srb": srb_params}
+        for group, phase, rows, cols in self._p_groups:
             p = arrays[group]["p"]
-            p[:] = wb_params if is_wb else srb_params
-            p[:, cols] = contact[rows]
-        a0 = arrays[self._first_group]
+            p[:] = pars[phase]
+            p[:, cols] = tick.contact[rows]
+        self._finish(data)
+
+    def bind(self, data: ProblemData) -> dict[str, np.ndarray]:
+        """Binds ``data``'s arrays as the outputs of :meth:`write_bound`; returns the input
+        buffers by name (the fields of TICK_FIELDS, and ``wb_params`` / ``srb_params``: the
+        phases' linearizations) for the producers to fill in place."""
+        self._fn.bind([data.arrays[g][f] for g, f in self._outputs])
+        fields = dict(zip(self._inputs, self._fn.inputs, strict=True))
+        # each phase's groups are consecutive stages, and p has one flat buffer in stage
+        # order: one (nodes, np) view per phase, its gait rows consecutive too
+        self._p_phases = []
+        for phase in dict.fromkeys(ph for _, ph, _, _ in self._p_groups):
+            groups = [(g, r, c) for g, ph, r, c in self._p_groups if ph == phase]
+            first, last = data.arrays[groups[0][0]]["p"], data.arrays[groups[-1][0]]["p"]
+            start = first.__array_interface__["data"][0]
+            stop = last.__array_interface__["data"][0] + last.nbytes
+            flat = data.flat("p")
+            off = (start - flat.__array_interface__["data"][0]) // 8
+            view = flat[off:off + (stop - start) // 8].reshape(-1, first.shape[1])
+            rows = slice(groups[0][1].start, groups[-1][1].stop)
+            gaps = [b[1].start != a[1].stop for a, b in zip(groups, groups[1:], strict=False)]
+            if view.shape[0] != rows.stop - rows.start or any(gaps):
+                raise SolverError(f"term writer of '{self.problem.name}': the {phase} phase's "
+                                  "parameters are not one block of consecutive nodes")
+            fields[f"{phase}_params"] = np.zeros(first.shape[1])
+            self._p_phases.append((view, fields[f"{phase}_params"], groups[0][2],
+                                   fields["contact"][rows]))
+        self._bound_data = data
+        return fields
+
+    def write_bound(self) -> None:
+        """:meth:`write` from the bound input buffers into the bound data."""
+        data = self._bound_data
+        if data is None:
+            raise SolverError(f"term writer of '{self.problem.name}': write_bound before bind")
+        self._fn.run_bound()
+        for view, params, cols, contact in self._p_phases:
+            view[:] = params
+            view[:, cols] = contact
+        self._finish(data)
+
+    def _finish(self, data: ProblemData) -> None:
+        a0 = data.arrays[self._first_group]
         for f_lo, f_up, idx in self._first_inactive:
             a0[f_lo][0, idx] = -np.inf
             a0[f_up][0, idx] = np.inf

@@ -16,7 +16,7 @@ from cfmpc.errors import SolverError
 
 __all__ = ["lib_dir", "glue", "tables", "ERRLEN", "FUN_KINDS"]
 
-_GLUE_ABI_VERSION = 3
+_GLUE_ABI_VERSION = 4
 _GLUE_NAME = "libcfmpc_acados.so"
 ERRLEN = 512
 #: Function kinds per model, in the glue's order (FUN_DYN .. FUN_BND).
@@ -102,6 +102,10 @@ def _load() -> tuple[ctypes.CDLL, dict[str, MappingProxyType[str, int]]]:
     for fn in ("cfmpc_set", "cfmpc_get"):
         getattr(lib, fn).restype = ctypes.c_int
         getattr(lib, fn).argtypes = [vp, ctypes.c_int, vp, ctypes.c_long]
+    lib.cfmpc_set_many.restype = ctypes.c_int
+    lib.cfmpc_set_many.argtypes = [vp, ctypes.c_int, vp, vp, vp, vp]
+    lib.cfmpc_results.restype = ctypes.c_int
+    lib.cfmpc_results.argtypes = [vp, vp, ctypes.c_long, vp, ctypes.c_long, vp, ctypes.c_int]
     lib.cfmpc_set_w_diag.restype = ctypes.c_int
     lib.cfmpc_set_w_diag.argtypes = [vp, vp, ctypes.c_long]
     lib.cfmpc_field_len.restype = ctypes.c_long

@@ -3,7 +3,10 @@
 The function's inputs and outputs are dense column vectors holding C-order numpy arrays of
 declared shapes (:func:`sx_array` and :func:`sx_flat` build them). A call copies each input
 into a fixed buffer (converting to float64 on the way) and either returns fresh output arrays
-(``__call__``) or writes into given ones (:meth:`CompiledFunction.call_into`).
+(``__call__``) or writes into given ones (:meth:`CompiledFunction.call_into`). A producer /
+consumer chain binds its arrays once (:meth:`CompiledFunction.bind`): the producer writes into
+the consumer's input buffers (:attr:`CompiledFunction.inputs`) and :meth:`run_bound`
+evaluates with no copy and no per-call checks.
 """
 
 from __future__ import annotations
@@ -86,8 +89,49 @@ class CompiledFunction:
         self._w = np.zeros(max(1, f.sz_w()))
         self._ptrs = (ctypes.addressof(self._arg), ctypes.addressof(self._res),
                       self._iw.ctypes.data, self._w.ctypes.data)
+        self._bound: list[np.ndarray] | None = None
+        self._bound_ptrs: tuple[int, ...] | None = None
 
-    def _load_inputs(self, inputs: Sequence[np.ndarray]) -> None:
+    @property
+    def inputs(self) -> list[np.ndarray]:
+        """The input buffers (float64, of ``in_shapes``): what :meth:`run_bound` reads; a
+        producer may write into them in place (never rebind or resize them)."""
+        return self._in
+
+    def bind(self, outputs: Sequence[np.ndarray]) -> None:
+        """Keep ``outputs`` (C-contiguous float64 arrays of ``out_shapes``) as the arrays
+        :meth:`run_bound` writes (this object keeps them alive)."""
+        self._check_outputs(outputs)
+        self._bound = list(outputs)
+        res = (ctypes.c_void_p * max(1, len(outputs)))(*[o.ctypes.data for o in outputs])
+        self._bound_res = res
+        self._bound_ptrs = (ctypes.addressof(self._arg), ctypes.addressof(res),
+                            self._iw.ctypes.data, self._w.ctypes.data)
+
+    def run_bound(self) -> None:
+        """Evaluate on the current contents of :attr:`inputs` into the bound outputs."""
+        if self._bound_ptrs is None:
+            raise SolverError(f"function '{self.name}': run_bound before bind")
+        if self._fn(*self._bound_ptrs, 0) != 0:
+            raise SolverError(f"function '{self.name}': evaluation failed")
+
+    def _check_outputs(self, outputs: Sequence[np.ndarray]) -> None:
+        if len(outputs) != len(self.out_shapes):
+            raise SolverError(f"function '{self.name}': {len(self.out_shapes)} outputs "
+                              f"expected, got {len(outputs)}")
+        for i, o in enumerate(outputs):
+            self._check_output(i, o)
+
+    def _check_output(self, i: int, o: np.ndarray) -> None:
+        if (not isinstance(o, np.ndarray) or o.dtype != np.float64
+                or not o.flags.c_contiguous or o.shape != self.out_shapes[i]):
+            raise SolverError(
+                f"function '{self.name}': output {i} must be a C-contiguous float64 "
+                f"array of shape {self.out_shapes[i]}, got {getattr(o, 'shape', o)}")
+
+    def load_inputs(self, inputs: Sequence[np.ndarray]) -> None:
+        """Copy ``inputs`` (arrays of ``in_shapes``; converted to float64) into the input
+        buffers."""
         if len(inputs) != len(self._in):
             raise SolverError(f"function '{self.name}': {len(self._in)} inputs expected, "
                               f"got {len(inputs)}")
@@ -104,7 +148,7 @@ class CompiledFunction:
 
     def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
         """Outputs (fresh arrays) for inputs of the declared shapes (converted to float64)."""
-        self._load_inputs(inputs)
+        self.load_inputs(inputs)
         out = np.empty(max(1, self._out_size))
         base, offs, res = out.ctypes.data, self._out_offsets, self._res
         for i in range(len(self.out_shapes)):
@@ -115,7 +159,7 @@ class CompiledFunction:
     def call_into(self, inputs: Sequence[np.ndarray], outputs: Sequence[np.ndarray]) -> None:
         """Evaluate into existing arrays (float64, C-contiguous, of the declared shapes; their
         addresses are kept between calls with the same arrays)."""
-        self._load_inputs(inputs)
+        self.load_inputs(inputs)
         if len(outputs) != len(self.out_shapes):
             raise SolverError(f"function '{self.name}': {len(self.out_shapes)} outputs "
                               f"expected, got {len(outputs)}")
@@ -123,11 +167,7 @@ class CompiledFunction:
         for i, o in enumerate(outputs):
             hit = cache[i]
             if hit is None or hit[0] is not o:
-                if (not isinstance(o, np.ndarray) or o.dtype != np.float64
-                        or not o.flags.c_contiguous or o.shape != self.out_shapes[i]):
-                    raise SolverError(
-                        f"function '{self.name}': output {i} must be a C-contiguous float64 "
-                        f"array of shape {self.out_shapes[i]}, got {getattr(o, 'shape', o)}")
+                self._check_output(i, o)
                 hit = cache[i] = (o, o.ctypes.data)
             res[i] = hit[1]
         self._run()

@@ -163,7 +163,8 @@ class Solver:
         self.data: ProblemData = problem.default_data()
         self._tab = _native.tables()
         self._F = self._tab["fields"]
-        self._send_cache: dict[str, tuple[np.ndarray, int, int]] = {}
+        self._send_cache: dict[tuple[str, ...], tuple] = {}
+        self._bad = ctypes.c_int(-1)
         self._handle: int | None = None
         self._create()
         self._finalizer = weakref.finalize(self, _destroy, self._lib, self._handle)
@@ -180,6 +181,8 @@ class Solver:
         self._u_buf = np.zeros(int(self._nu.sum()))
         self._stats = np.zeros(len(self._tab["stats"]))
         self._iter_buf = np.zeros((options.max_iter, len(self._tab["iter_cols"])))
+        self._result_ptrs = (self._x_buf.ctypes.data, self._x_buf.size, self._u_buf.ctypes.data,
+                             self._u_buf.size, self._iter_buf.ctypes.data)
         self._iter_cols = [self._tab["iter_cols"][c] for c in ITER_COLUMNS
                            if c in self._tab["iter_cols"]]
         self._guess_x: list[np.ndarray] | None = None
@@ -422,22 +425,34 @@ class Solver:
 
     # ------------------------------------------------------------------ solve
     def _send(self, field: str, arr: np.ndarray) -> None:
-        # the data's flat buffers are sent every tick: their addresses are kept (with the
-        # array, so that the address stays valid)
-        cached = self._send_cache.get(field)
-        if cached is not None and cached[0] is arr:
-            ptr, n = cached[1], cached[2]
-        else:
-            arr = np.ascontiguousarray(arr, dtype=float)
-            ptr, n = arr.ctypes.data, arr.size
-            self._send_cache[field] = (arr, ptr, n)
-        rc = self._lib.cfmpc_set(self._h(), self._F[field], ptr, n)
+        self._send_many([field], [arr])
+
+    def _send_many(self, fields: list[str], arrs: list[np.ndarray]) -> None:
+        # one crossing for all fields; the data's flat buffers are sent every tick, so the
+        # address arrays are kept per field list (with the arrays, so that they stay valid)
+        key = tuple(fields)
+        cached = self._send_cache.get(key)
+        if cached is None or any(a is not b for a, b in zip(arrs, cached[0], strict=True)):
+            if len(self._send_cache) > 32:
+                self._send_cache.clear()
+            kept = [np.ascontiguousarray(a, dtype=float) for a in arrs]
+            n = len(kept)
+            cached = (list(arrs), kept, (ctypes.c_int * n)(*[self._F[f] for f in fields]),
+                      (ctypes.c_void_p * n)(*[a.ctypes.data for a in kept]),
+                      (ctypes.c_long * n)(*[a.size for a in kept]))
+            self._send_cache[key] = cached
+        _, _, ids, ptrs, lens = cached
+        bad = self._bad
+        rc = self._lib.cfmpc_set_many(self._h(), len(fields), ctypes.addressof(ids),
+                                      ctypes.addressof(ptrs), ctypes.addressof(lens),
+                                      ctypes.addressof(bad))
         if rc == -5:
             raise SolverError(f"problem '{self.problem.name}': a full (non-diagonal) weight "
                               "matrix W needs solver.cost_form = 'nls' (the external cost form "
                               "takes the diagonal only)")
         if rc != 0:
-            raise SolverError(f"problem '{self.problem.name}': setting '{field}' failed ({rc})")
+            raise SolverError(f"problem '{self.problem.name}': setting '{fields[bad.value]}' "
+                              f"failed ({rc})")
 
     def _flush(self) -> None:
         d = self.data
@@ -451,9 +466,9 @@ class Solver:
             rc = self._lib.cfmpc_set_w_diag(self._h(), w.ctypes.data, w.size)
             if rc != 0:
                 raise SolverError(f"problem '{self.problem.name}': setting W failed ({rc})")
-        for f in dirty:
-            if f not in ("W", "w"):
-                self._send(f, d.flat(f))
+        fields = sorted(f for f in dirty if f not in ("W", "w"))
+        if fields:
+            self._send_many(fields, [d.flat(f) for f in fields])
         dirty.clear()
 
     def solve(self) -> SolveResult:
@@ -470,12 +485,9 @@ class Solver:
         h = self._h()
         st = self._stats
         status = int(self._lib.cfmpc_solve(h, st.ctypes.data))
-        self._lib.cfmpc_get(h, self._F["x"], self._x_buf.ctypes.data, self._x_buf.size)
-        self._lib.cfmpc_get(h, self._F["u"], self._u_buf.ctypes.data, self._u_buf.size)
         S = self._tab["stats"]
         rows = int(st[S["rows"]])
-        if rows:
-            self._lib.cfmpc_iter_stats(h, self._iter_buf.ctypes.data, rows)
+        self._lib.cfmpc_results(h, *self._result_ptrs, rows)
         xc, uc = self._x_buf.copy(), self._u_buf.copy()
         x = [xc[sl] for sl in self._x_slices]
         u = [uc[sl] for sl in self._u_slices]

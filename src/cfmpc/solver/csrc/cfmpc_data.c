@@ -262,6 +262,34 @@ int cfmpc_flush(cfmpc_solver *s)
 }
 
 /* Copies one field of the current iterate (x, u, pi, sl, su, lam, t) out, concatenated. */
+/* Sends n fields at once (one crossing per tick): cfmpc_set of fields[k] with data[k] of
+ * lens[k] entries, in order. Returns 0, or the first failure's code with its index in *bad. */
+int cfmpc_set_many(cfmpc_solver *s, int n, const int *fields, const double *const *data,
+                   const long *lens, int *bad)
+{
+    if (!s || n < 0 || (n > 0 && (!fields || !data || !lens)) || !bad) return -1;
+    for (int k = 0; k < n; k++) {
+        int rc = cfmpc_set(s, fields[k], data[k], lens[k]);
+        if (rc != 0) {
+            *bad = k;
+            return rc;
+        }
+    }
+    *bad = -1;
+    return 0;
+}
+
+/* The results of a solve in one crossing: x and u (cfmpc_get) and min(rows, max_iter) rows
+ * of iteration statistics (cfmpc_iter_stats). Returns 0, or cfmpc_get's code. */
+int cfmpc_results(cfmpc_solver *s, double *x, long nx, double *u, long nu, double *iter,
+                  int rows)
+{
+    int rc = cfmpc_get(s, F_x, x, nx);
+    if (rc == 0) rc = cfmpc_get(s, F_u, u, nu);
+    if (rc == 0 && rows > 0) rc = cfmpc_iter_stats(s, iter, rows) < 0 ? -1 : 0;
+    return rc;
+}
+
 int cfmpc_get(cfmpc_solver *s, int field, double *out, long n)
 {
     if (!s || !out) return -1;

@@ -13,7 +13,7 @@
 #include "acados/utils/external_function_generic.h"
 #include "acados_c/ocp_nlp_interface.h"
 
-#define CFMPC_GLUE_ABI_VERSION 3
+#define CFMPC_GLUE_ABI_VERSION 4
 #define CFMPC_ERRLEN 512
 
 /* Integer options (Python: SolverOptions -> iopt). */
@@ -167,9 +167,12 @@ ocp_nlp_memory *cfmpc_nlp_mem(cfmpc_solver *s);
 
 /* cfmpc_data.c */
 long cfmpc_field_len(const cfmpc_solver *s, int field);
+int cfmpc_set(cfmpc_solver *s, int field, const double *data, long n);
+int cfmpc_get(cfmpc_solver *s, int field, double *out, long n);
 int cfmpc_flush(cfmpc_solver *s);
 
 /* cfmpc_solve.c */
 int cfmpc_solve(cfmpc_solver *s, double *stats);
+int cfmpc_iter_stats(cfmpc_solver *s, double *out, int rows);
 
 #endif
