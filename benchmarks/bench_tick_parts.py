@@ -4,10 +4,11 @@ Records a walk with the configured controller (cfmpc.experiments.bench.record_st
 on a fresh controller, replays its states and times each part of Controller.step separately
 (medians over the replayed ticks, microseconds):
 
-  integral action, stage parameters (Linearization.update), references (the compiled tick
-  function, the gait schedule included), term writing, x0, warm start (time shift, re-chart,
-  set_iterate), the solver's sends (flush), the C solve (acados' own time and the glue
-  beyond it) and, for comparison, the whole step.
+  integral action, stage parameters (Linearization.update_bound), references (the compiled
+  tick function into the term writer's inputs, the gait schedule included: tick_bound), term
+  writing (write_bound), x0, warm start (time shift, re-chart, set_iterate), the solver's
+  sends (flush: one crossing), the C solve (acados' own time and the glue beyond it) and,
+  for comparison, the whole step; the controller's bound path, as Controller.step runs it.
 
 Each part is timed on its own call after the tick's real step has run (with the same
 inputs; the integral action's offset is restored after its timed call), so the solver state
@@ -63,10 +64,10 @@ def main() -> None:
             offset = refs.velocity_offset.copy()
             timed("integral action", ctl._integrate_velocity, q, v)
             refs.velocity_offset = offset  # the timed call must not add a second update
-            wb, srb = timed("stage parameters", lin.update, q, v)
-            tick = timed("references (compiled, gait included)", refs.tick, t, q, v, lin.jc,
-                         lin.sole_rot)
-            timed("term writing", writer.write, ctl.data, tick, wb, srb)
+            timed("stage parameters", lin.update_bound, q, v)
+            timed("references (compiled, gait included)", refs.tick_bound, t, q, v, lin.jc,
+                  lin.sole_rot)
+            timed("term writing", writer.write_bound)
             timed("x0", solver.data.set_x0, ctl._x0)
             xg, ug = timed("warm start: time shift", ctl._time_shifted, t)
             g = timed("warm start: re-chart", ctl._recharted_guess, xg, q)

@@ -104,11 +104,13 @@ def _xyzw(quat: Any, order: str) -> np.ndarray:
 
 
 def quat_matrix(quat: Any, order: str = "xyzw") -> np.ndarray:
-    """Rotation matrices (..., 3, 3) of quaternions (..., 4), normalized first (not zero)."""
+    """Rotation matrices (..., 3, 3) of quaternions (..., 4), normalized first (not zero).
+    The norm is a sum in a fixed order, so a batch gives exactly the one-by-one results."""
     q = _xyzw(quat, order)
     if q.ndim == 1:
-        n = math.sqrt(float(q @ q))
-        x, y, z, w = (float(a) / n for a in q)
+        x, y, z, w = (float(a) for a in q)
+        n = math.sqrt(x * x + y * y + z * z + w * w)
+        x, y, z, w = x / n, y / n, z / n, w / n
         return np.array(
             [
                 [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
@@ -116,7 +118,9 @@ def quat_matrix(quat: Any, order: str = "xyzw") -> np.ndarray:
                 [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
             ]
         )
-    x, y, z, w = np.moveaxis(q / np.linalg.norm(q, axis=-1, keepdims=True), -1, 0)
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    n = np.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
     r = np.empty(q.shape[:-1] + (3, 3))
     r[..., 0, 0] = 1 - 2 * (y * y + z * z)
     r[..., 0, 1] = 2 * (x * y - w * z)

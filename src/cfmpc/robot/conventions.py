@@ -91,12 +91,16 @@ def _rot_pin(q: NDArray[np.float64], func: str, name: str) -> NDArray[np.float64
     return _rot(q[..., [6, 3, 4, 5]], func, name)
 
 
+# r x and r^T x as elementwise products and sums in a fixed order: a batch gives exactly the
+# one-by-one results (einsum's kernels differ between batched and single calls on some CPUs)
 def _apply(r: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.einsum("...ij,...j->...i", r, x)
+    return (r[..., :, 0] * x[..., None, 0] + r[..., :, 1] * x[..., None, 1]
+            + r[..., :, 2] * x[..., None, 2])
 
 
 def _apply_t(r: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.einsum("...ji,...j->...i", r, x)
+    return (r[..., 0, :] * x[..., 0, None] + r[..., 1, :] * x[..., 1, None]
+            + r[..., 2, :] * x[..., 2, None])
 
 
 def mj_to_pin_q(qpos: ArrayLike) -> NDArray[np.float64]:
