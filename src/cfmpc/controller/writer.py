@@ -156,23 +156,29 @@ class TermWriter:
         phases' linearizations) for the producers to fill in place."""
         self._fn.bind([data.arrays[g][f] for g, f in self._outputs])
         fields = dict(zip(self._inputs, self._fn.inputs, strict=True))
-        # each phase's groups are consecutive stages, and p has one flat buffer in stage
-        # order: one (nodes, np) view per phase, its gait rows consecutive too
+        # p has one flat buffer, the groups' rows in group order (ProblemData): each phase's
+        # groups are consecutive, so one (nodes, np) view per phase; its gait rows are
+        # consecutive too
+        flat = data.flat("p")
+        start = dict(zip(self.problem.group_names, np.cumsum(
+            [0] + [data.arrays[g]["p"].size for g in self.problem.group_names]).tolist(),
+            strict=False))
         self._p_phases = []
         for phase in dict.fromkeys(ph for _, ph, _, _ in self._p_groups):
             groups = [(g, r, c) for g, ph, r, c in self._p_groups if ph == phase]
-            first, last = data.arrays[groups[0][0]]["p"], data.arrays[groups[-1][0]]["p"]
-            start = first.__array_interface__["data"][0]
-            stop = last.__array_interface__["data"][0] + last.nbytes
-            flat = data.flat("p")
-            off = (start - flat.__array_interface__["data"][0]) // 8
-            view = flat[off:off + (stop - start) // 8].reshape(-1, first.shape[1])
+            names = [g for g, _, _ in groups]
+            np_ = data.arrays[names[0]]["p"].shape[1]
+            stop = start[names[-1]] + data.arrays[names[-1]]["p"].size
+            consecutive = all(
+                start[b] == start[a] + data.arrays[a]["p"].size and rb.start == ra.stop
+                and data.arrays[b]["p"].shape[1] == np_
+                for (a, ra, _), (b, rb, _) in zip(groups, groups[1:], strict=False))
             rows = slice(groups[0][1].start, groups[-1][1].stop)
-            gaps = [b[1].start != a[1].stop for a, b in zip(groups, groups[1:], strict=False)]
-            if view.shape[0] != rows.stop - rows.start or any(gaps):
+            if not consecutive or stop - start[names[0]] != (rows.stop - rows.start) * np_:
                 raise SolverError(f"term writer of '{self.problem.name}': the {phase} phase's "
                                   "parameters are not one block of consecutive nodes")
-            fields[f"{phase}_params"] = np.zeros(first.shape[1])
+            view = flat[start[names[0]]:stop].reshape(-1, np_)
+            fields[f"{phase}_params"] = np.zeros(np_)
             self._p_phases.append((view, fields[f"{phase}_params"], groups[0][2],
                                    fields["contact"][rows]))
         self._bound_data = data

@@ -112,13 +112,15 @@ class CompiledFunction:
         """Evaluate on the current contents of :attr:`inputs` into the bound outputs."""
         if self._bound_ptrs is None:
             raise SolverError(f"function '{self.name}': run_bound before bind")
-        if self._fn(*self._bound_ptrs, 0) != 0:
-            raise SolverError(f"function '{self.name}': evaluation failed")
+        self._run(self._bound_ptrs)
 
-    def _check_outputs(self, outputs: Sequence[np.ndarray]) -> None:
+    def _check_count(self, outputs: Sequence[np.ndarray]) -> None:
         if len(outputs) != len(self.out_shapes):
             raise SolverError(f"function '{self.name}': {len(self.out_shapes)} outputs "
                               f"expected, got {len(outputs)}")
+
+    def _check_outputs(self, outputs: Sequence[np.ndarray]) -> None:
+        self._check_count(outputs)
         for i, o in enumerate(outputs):
             self._check_output(i, o)
 
@@ -142,8 +144,8 @@ class CompiledFunction:
                                   f"{shape}, expected {buf.shape}")
             buf[...] = a
 
-    def _run(self) -> None:
-        if self._fn(*self._ptrs, 0) != 0:
+    def _run(self, ptrs: tuple[int, ...] | None = None) -> None:
+        if self._fn(*(self._ptrs if ptrs is None else ptrs), 0) != 0:
             raise SolverError(f"function '{self.name}': evaluation failed")
 
     def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
@@ -160,9 +162,7 @@ class CompiledFunction:
         """Evaluate into existing arrays (float64, C-contiguous, of the declared shapes; their
         addresses are kept between calls with the same arrays)."""
         self.load_inputs(inputs)
-        if len(outputs) != len(self.out_shapes):
-            raise SolverError(f"function '{self.name}': {len(self.out_shapes)} outputs "
-                              f"expected, got {len(outputs)}")
+        self._check_count(outputs)
         res, cache = self._res, self._out_cache
         for i, o in enumerate(outputs):
             hit = cache[i]
