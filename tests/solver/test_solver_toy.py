@@ -198,6 +198,48 @@ def test_max_iter_budget_and_clean_stdout(toy, cache_dir, capfd):
     assert "maximum iterations" not in out.out + out.err
 
 
+@pytest.mark.parametrize("driven", [True, False])
+def test_stdout_without_the_redirect(toy, cache_dir, capfd, driven):
+    """The glue-driven SQP prints nothing, so it runs without the stdout redirect; acados' own
+    SQP prints on a max-iteration exit (what the redirect is for; shows capfd sees C prints)."""
+    opts = SolverOptions(suppress_stdout=False, max_iter=1) if driven else dataclasses.replace(
+        PLAIN, suppress_stdout=False, max_iter=1)
+    assert opts.driven == driven
+    with make(toy, opts, cache_dir) as s:
+        capfd.readouterr()
+        res = s.solve()
+        out = capfd.readouterr().out
+    assert res.status_name == "MAXITER"
+    assert (out == "") == driven, out
+
+
+def test_set_iterate_is_sent_with_the_solve_and_read_back(toy, cache_dir):
+    """set_iterate's values wait for the next crossing (the solve's flush, or a read); a later
+    immediate send (warm_start) replaces them; bad sizes and non-finite values raise."""
+    with make(toy, PLAIN, cache_dir) as s, make(toy, PLAIN, cache_dir) as t:
+        ref = s.solve()
+        x, u = ref.x_flat * 0.9 + 0.01, ref.u_flat * 0.8
+        s.set_iterate(x, u)
+        x_in = x.copy()
+        x[:] = 0.0  # the solver keeps its own copy
+        np.testing.assert_array_equal(s.get("x"), x_in)
+        np.testing.assert_array_equal(s.get("u"), u)
+        s.set_iterate(x_in, u)
+        t.solve()
+        t.warm_start(np.split(x_in, np.cumsum([v.size for v in ref.x])[:-1]),
+                     np.split(u, np.cumsum([v.size for v in ref.u])[:-1])[: len(ref.u)])
+        a, b = s.solve(), t.solve()
+        np.testing.assert_array_equal(a.x_flat, b.x_flat)
+        np.testing.assert_array_equal(a.u_flat, b.u_flat)
+        s.set_iterate(x_in + 1.0)
+        s.warm_start(ref.x, ref.u)
+        np.testing.assert_array_equal(s.get("x"), ref.x_flat)
+        with pytest.raises(SolverError, match="iterate x needs"):
+            s.set_iterate(np.zeros(x.size + 1))
+        with pytest.raises(SolverError, match="iterate u needs"):
+            s.set_iterate(x_in, np.full(u.size, np.nan))
+
+
 def test_cold_start_option(toy, cache_dir):
     ref = ipopt(toy)
     with make(toy, SolverOptions(warm_start=False, **TIGHT), cache_dir) as s:
@@ -338,10 +380,13 @@ def test_qp_warm_start_policy_after_creation_and_dual_reset(toy, cache_dir):
             assert ws[0] == first and np.all(ws[1:] == 2), (change, ws)
 
 
-def test_adaptive_lm_term_is_scaled_by_the_cost_of_the_iterate(toy, cache_dir):
+@pytest.mark.parametrize("cost_form", ["external", "nls"])
+def test_adaptive_lm_term_is_scaled_by_the_cost_of_the_iterate(toy, cache_dir, cost_form):
     """lm_0 = obj_scalar * cost(iterate) * mu_0: a one-iteration solve started where the
-    previous one ended uses the cost that solve reported for its end point."""
-    opts = SolverOptions(**{**TIGHT, "max_iter": 1})
+    previous one ended uses the cost that solve reported for its end point (external form:
+    the value the linearisation computed with the cost's derivatives; nls: acados' cost
+    evaluation)."""
+    opts = SolverOptions(**{**TIGHT, "max_iter": 1, "cost_form": cost_form})
     with make(toy, opts, cache_dir) as s:
         first = s.solve()
         second = s.solve()

@@ -78,8 +78,9 @@ class SolverOptions(Section):
         starting values are the same rule applied to the first iterate).
     qp_iter_max: HPIPM iteration limit per QP.
     print_level: acados print level (0 = silent).
-    suppress_stdout: redirect C stdout to /dev/null during solves (acados prints
-        "maximum iterations reached" on every budget-limited SQP solve).
+    suppress_stdout: redirect C stdout to /dev/null during solves (acados' SQP prints
+        "maximum iterations reached" on every budget-limited solve); the SQP the glue drives
+        (:attr:`driven`) calls nothing that prints and is not redirected.
     qp_mu0: HPIPM's initial barrier parameter (acados' default 1; 10 needs fewer iterations on
         the walk, see configs/paper.toml).
     mask_open_bounds: mask the infinite side of a bound out of the QP (HPIPM d_mask) instead

@@ -10,8 +10,9 @@ A control tick is a handful of crossings into C that move whole arrays::
 
 Every run-time value lives in ``solver.data``, a :class:`~cfmpc.ocp.ProblemData` (one array
 per phase and field); its setters check sizes against the layouts (SolverError naming problem,
-phase, field, block), and ``solve()`` sends only the changed fields, one C call per field
-for all stages. Bounds are on the constraint expressions and may be infinite (masked out of the QP).
+phase, field, block), and ``solve()`` sends only the changed fields and the iterate of
+``set_iterate``, all stages of all of them in one C call. Bounds are on the constraint
+expressions and may be infinite (masked out of the QP).
 
 Shift (``shift()``): within each phase x_k <- x_{k+1} and u_k <- u_{k+1}; the last stage of a
 phase takes the first stage of the next phase when both models have equal x (resp. u) layouts,
@@ -179,6 +180,9 @@ class Solver:
         self._u_slices = [slice(int(a), int(b)) for a, b in zip(uo[:-1], uo[1:], strict=True)]
         self._x_buf = np.zeros(int(self._nx.sum()))
         self._u_buf = np.zeros(int(self._nu.sum()))
+        # set_iterate's values, sent with the next flush's crossing (or before any read)
+        self._next = {"x": np.zeros_like(self._x_buf), "u": np.zeros_like(self._u_buf)}
+        self._pending: dict[str, np.ndarray] = {}
         self._stats = np.zeros(len(self._tab["stats"]))
         self._iter_buf = np.zeros((options.max_iter, len(self._tab["iter_cols"])))
         self._result_ptrs = (self._x_buf.ctypes.data, self._x_buf.size, self._u_buf.ctypes.data,
@@ -373,17 +377,16 @@ class Solver:
     def set_iterate(self, x: np.ndarray, u: np.ndarray | None = None) -> None:
         """Set the iterate from concatenated arrays (the per-tick fast path of
         :meth:`warm_start`): x of all stages, u of all stages or None (keep the solver's)."""
-        x = np.ascontiguousarray(x, dtype=float)
-        if x.size != self._x_buf.size or not np.isfinite(x).all():
-            raise SolverError(f"problem '{self.problem.name}': iterate x needs "
-                              f"{self._x_buf.size} finite values, got {x.size}")
-        self._send("x", x)
-        if u is not None:
-            u = np.ascontiguousarray(u, dtype=float)
-            if u.size != self._u_buf.size or not np.isfinite(u).all():
-                raise SolverError(f"problem '{self.problem.name}': iterate u needs "
-                                  f"{self._u_buf.size} finite values, got {u.size}")
-            self._send("u", u)
+        for name, a in (("x", x), ("u", u)):
+            if a is None:
+                continue
+            a = np.asarray(a, dtype=float)
+            buf = self._next[name]
+            if a.size != buf.size or not np.isfinite(a).all():
+                raise SolverError(f"problem '{self.problem.name}': iterate {name} needs "
+                                  f"{buf.size} finite values, got {a.size}")
+            np.copyto(buf, a.reshape(-1))
+            self._pending[name] = buf
         self._needs_guess = False
 
     def qp_hessian(self, stage: int) -> np.ndarray:
@@ -406,6 +409,7 @@ class Solver:
 
     def shift(self) -> None:
         """Shift the current iterate one stage forward for the next MPC tick (module doc)."""
+        self._send_pending()
         h = self._h()
         self._lib.cfmpc_get(h, self._F["x"], self._x_buf.ctypes.data, self._x_buf.size)
         self._lib.cfmpc_get(h, self._F["u"], self._u_buf.ctypes.data, self._u_buf.size)
@@ -425,7 +429,14 @@ class Solver:
 
     # ------------------------------------------------------------------ solve
     def _send(self, field: str, arr: np.ndarray) -> None:
+        self._pending.pop(field, None)  # sent now: a pending value of the field is stale
         self._send_many([field], [arr])
+
+    def _send_pending(self) -> None:
+        if self._pending:
+            names = list(self._pending)
+            self._send_many(names, [self._pending[f] for f in names])
+            self._pending.clear()
 
     def _send_many(self, fields: list[str], arrs: list[np.ndarray]) -> None:
         # one crossing for all fields; the data's flat buffers are sent every tick, so the
@@ -455,21 +466,23 @@ class Solver:
                               f"failed ({rc})")
 
     def _flush(self) -> None:
+        # every changed data field and the pending iterate in one crossing
         d = self.data
-        dirty = d.dirty
-        if not dirty:
+        dirty, pending = d.dirty, self._pending
+        if not dirty and not pending:
             return
-        if "W" in dirty or ("w" in dirty and d.full_w):
-            self._send("W", d.flat("W"))
-        elif "w" in dirty:
-            w = np.ascontiguousarray(d.flat("w"))
-            rc = self._lib.cfmpc_set_w_diag(self._h(), w.ctypes.data, w.size)
-            if rc != 0:
-                raise SolverError(f"problem '{self.problem.name}': setting W failed ({rc})")
         fields = sorted(f for f in dirty if f not in ("W", "w"))
+        if "W" in dirty or ("w" in dirty and d.full_w):
+            fields.append("W")
+        elif "w" in dirty:
+            fields.append("w")
+        arrs = [d.flat(f) for f in fields]
+        fields += pending
+        arrs += pending.values()
         if fields:
-            self._send_many(fields, [d.flat(f) for f in fields])
+            self._send_many(fields, arrs)
         dirty.clear()
+        pending.clear()
 
     def solve(self) -> SolveResult:
         """Run one solve (SQP up to max_iter iterations, or one RTI iteration)."""
@@ -525,6 +538,7 @@ class Solver:
         """A concatenated copy of one field of the current iterate."""
         if field not in ("x", "u", "pi", "sl", "su", "lam", "t"):
             raise SolverError(f"problem '{self.problem.name}': unknown iterate field {field!r}")
+        self._send_pending()
         h = self._h()
         n = int(self._lib.cfmpc_field_len(h, self._F[field]))
         out = np.zeros(n)

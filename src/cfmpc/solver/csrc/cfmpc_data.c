@@ -28,6 +28,7 @@ long cfmpc_field_len(const cfmpc_solver *s, int field)
             case F_p: n += DIM(s, np, i); break;
             case F_yref: n += DIM(s, ny, i); break;
             case F_W: n += (long)DIM(s, ny, i) * DIM(s, ny, i); break;
+            case F_w: n += DIM(s, ny, i); break;
             case F_lbx: case F_ubx: n += DIM(s, nbx, i); break;
             case F_lbu: case F_ubu: n += DIM(s, nbu, i); break;
             case F_lg: case F_ug: n += ng; break;
@@ -65,7 +66,10 @@ static int pair_len(const cfmpc_solver *s, int pair, int i)
     }
 }
 
+int cfmpc_set_w_diag(cfmpc_solver *s, const double *w, long n);
+
 /* Sets one field on every stage from a concatenated array.
+ * Field w: the diagonal of W (cfmpc_set_w_diag).
  * Returns 0, or -1 (unknown field / bad pointer) / -2 (wrong length) / -5 (a full W with the
  * external cost form). */
 int cfmpc_set(cfmpc_solver *s, int field, const double *data, long n)
@@ -74,6 +78,7 @@ int cfmpc_set(cfmpc_solver *s, int field, const double *data, long n)
     long want = cfmpc_field_len(s, field);
     if (want < 0 || field == F_sl || field == F_su || field == F_lam || field == F_t) return -1;
     if (n != want) return -2;
+    if (field == F_w) return cfmpc_set_w_diag(s, data, n);
     bool upper;
     int pair = pair_of(field, &upper);
     if (pair >= 0) {

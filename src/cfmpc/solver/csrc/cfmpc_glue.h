@@ -13,7 +13,7 @@
 #include "acados/utils/external_function_generic.h"
 #include "acados_c/ocp_nlp_interface.h"
 
-#define CFMPC_GLUE_ABI_VERSION 4
+#define CFMPC_GLUE_ABI_VERSION 5
 #define CFMPC_ERRLEN 512
 
 /* Integer options (Python: SolverOptions -> iopt). */
@@ -53,7 +53,7 @@
  * parameter-dependent offsets (bnd_fun) and masks the infinite side of a row out of the QP
  * (HPIPM d_mask). The linear rows' C and D come from bnd_fun too. */
 #define CFMPC_FIELDS(X)                                                                        \
-    X(p) X(yref) X(W)                                                                          \
+    X(p) X(yref) X(W) X(w)                                                                     \
     X(lbx) X(ubx) X(lbu) X(ubu) X(lg) X(ug) X(lh) X(uh)                                        \
     X(zl) X(zu) X(Zl) X(Zu)                                                                    \
     X(x) X(u) X(pi) X(sl) X(su) X(lam) X(t)

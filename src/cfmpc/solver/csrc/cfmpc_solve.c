@@ -263,12 +263,32 @@ static int driven_feedback(cfmpc_solver *s, const nlp_parts *n, double *st, int 
     return status;
 }
 
+/* The NLP cost at the current iterate (for the adaptive LM term). With the external cost form
+ * the linearisation just before (driven_prepare) evaluated every stage's cost at this iterate
+ * together with its gradient and Hessian, and acados keeps that value, slack terms included,
+ * in the stage's cost memory: it is summed, not evaluated again. Otherwise acados' own cost
+ * evaluation. */
+static double iterate_cost(cfmpc_solver *s, const nlp_parts *n)
+{
+    if (!s->iopt[IO_cost_external]) {
+        ocp_nlp_cost_compute(n->config, n->dims, s->in, s->out, n->opts, n->mem, n->work);
+        return n->mem->cost_value;
+    }
+    double c = 0.0;
+    for (int i = 0; i <= s->N; i++)
+        c += *n->config->cost[i]->memory_get_fun_ptr(n->mem->cost[i]);
+#ifdef CFMPC_CHECK_COST
+    ocp_nlp_cost_compute(n->config, n->dims, s->in, s->out, n->opts, n->mem, n->work);
+    fprintf(stderr, "cfmpc cost check: %.17g %.17g rel %.3g\n", c, n->mem->cost_value,
+            fabs(c - n->mem->cost_value) / fmax(1e-300, fabs(n->mem->cost_value)));
+#endif
+    return c;
+}
+
 static int solve_driven(cfmpc_solver *s, double *st)
 {
     nlp_parts parts = nlp_parts_of(s);
     ocp_nlp_memory *mem = parts.mem;
-    ocp_nlp_opts *nlp_opts = parts.opts;
-    ocp_nlp_workspace *work = parts.work;
     driven_begin(s, &parts);
     const int *io = s->iopt;
     const double *d = s->dopt;
@@ -310,8 +330,7 @@ static int solve_driven(cfmpc_solver *s, double *st)
                 mu = fmax(d[DO_lm_mu_min], mu_bar / d[DO_lm_lam]);
                 mu_bar = tmp;
             }
-            ocp_nlp_cost_compute(s->config, s->dims, s->in, s->out, nlp_opts, mem, work);
-            lm = d[DO_lm_obj_scalar] * mem->cost_value * mu;
+            lm = d[DO_lm_obj_scalar] * iterate_cost(s, &parts) * mu;
         }
         if (lm > 0.0) {
             for (int i = 0; i <= s->N; i++)
@@ -440,8 +459,10 @@ int cfmpc_solve(cfmpc_solver *s, double *stats)
         stats[S_status] = rc;
         return rc;
     }
+    /* acados' own SQP prints (e.g. on every max-iteration exit); the driven SQP calls none of
+     * acados' printing functions, so only the native one is redirected (4 system calls) */
     int saved = -1;
-    if (s->iopt[IO_suppress_stdout] && s->devnull >= 0) {
+    if (s->iopt[IO_suppress_stdout] && !s->iopt[IO_driven] && s->devnull >= 0) {
         fflush(stdout);
         saved = dup(STDOUT_FILENO);
         if (saved >= 0) dup2(s->devnull, STDOUT_FILENO);
