@@ -12,7 +12,7 @@ import cfmpc
 LAYERS: tuple[frozenset[str], ...] = tuple(frozenset(layer) for layer in (
     {"errors", "interfaces", "progress", "resources", "configlib", "lie", "__init__"},
     {"robot"},
-    {"kinematics"},
+    {"kinematics", "rigid_body"},
     {"gait"},
     {"ocp"},
     {"solver"},

@@ -9,6 +9,7 @@ import pytest
 
 from cfmpc.controller import Linearization
 from cfmpc.errors import CfmpcError
+from cfmpc.robot import load_robot
 
 
 def test_update_matches_the_robots_terms(heron):
@@ -45,10 +46,42 @@ def test_bind_checks_the_buffers_and_update_bound_writes_them(heron):
     wb, srb = lin.update(heron.q_stand, np.zeros(heron.nv))
     with pytest.raises(CfmpcError, match="update_bound before bind"):
         lin.update_bound(heron.q_stand, np.zeros(heron.nv))
-    with pytest.raises(CfmpcError, match=r"srb_out must be a float64 array of shape"):
+    with pytest.raises(CfmpcError, match=r"srb_out must be a C-contiguous float64 array of "):
         lin.bind(np.zeros(wb.size), np.zeros(srb.size + 1))
+    with pytest.raises(CfmpcError, match=r"wb_out must be a C-contiguous float64 array of "):
+        lin.bind(np.zeros(2 * wb.size)[::2], np.zeros(srb.size))
     out_wb, out_srb = np.full(wb.size, np.nan), np.full(srb.size, np.nan)
     lin.bind(out_wb, out_srb)
     lin.update_bound(heron.q_stand, np.zeros(heron.nv))
-    np.testing.assert_array_equal(out_wb, wb)
-    np.testing.assert_array_equal(out_srb, srb)
+    # the compiled rigid-body terms against Pinocchio's (update): equal to round-off
+    np.testing.assert_allclose(out_wb, wb, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(out_srb, srb, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["heron", "g1", "talos"])
+def test_compiled_linearization_equals_pinocchio(name):
+    """update_bound (one compiled function of cfmpc.rigid_body) against update (Pinocchio's
+    CRBA, NLE, Jacobians, composite inertia) at random configurations and velocities: the
+    WB and SRB parameters, the sole Jacobians and rotations."""
+    robot = load_robot(name)
+    lin = Linearization(robot)
+    nq, nv = robot.nq, robot.nv
+    wb0, srb0 = lin.update(robot.q_stand, np.zeros(nv))
+    out_wb, out_srb = np.zeros(wb0.size), np.zeros(srb0.size)
+    lin.bind(out_wb, out_srb)
+    rng = np.random.default_rng(3)
+    model = robot.pin_model
+    for k in range(4):
+        q = robot.q_stand.copy() if k == 0 else pin.randomConfiguration(
+            model, np.maximum(model.lowerPositionLimit, -3.0),
+            np.minimum(model.upperPositionLimit, 3.0))
+        v = rng.normal(scale=1.0, size=nv)
+        wb, srb = lin.update(q, v)
+        jc, rot = [a.copy() for a in lin.jc], [a.copy() for a in lin.sole_rot]
+        lin.update_bound(q, v)
+        scale = np.abs(wb).max()
+        np.testing.assert_allclose(out_wb, wb, rtol=1e-9, atol=1e-12 * scale)
+        np.testing.assert_allclose(out_srb, srb, rtol=1e-9, atol=1e-12)
+        for a, b in zip(lin.jc + lin.sole_rot, jc + rot, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
+        assert np.array_equal(out_wb[:nq], q) and np.array_equal(out_srb[:nq], q)

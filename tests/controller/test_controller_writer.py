@@ -137,19 +137,30 @@ def test_open_cone_floor_writes_the_never_active_side_open(parts):
 @pytest.mark.parametrize("t", [0.05, 0.25, 0.37, 0.61])
 def test_the_bound_chain_writes_what_the_tick_path_writes(parts, t):
     """Linearization.update_bound -> References.tick_bound -> TermWriter.write_bound (the
-    controller's path, in place) gives the data of update -> tick -> write, entry for entry."""
+    controller's path, in place) gives the data of update -> tick -> write: entry for entry
+    from the same stage parameters (the compiled linearization's), and to round-off from
+    Pinocchio's (update; test_controller_params compares the two linearizations)."""
     robot = parts.robot
     rng = np.random.default_rng(int(t * 100))
     q = integrate(robot.q_stand, 0.02 * rng.standard_normal(robot.nv))
     v = 0.1 * rng.standard_normal(robot.nv)
-    tick, ref = parts.tick(t, q, v)
+    _, pin_ref = parts.tick(t, q, v)
     data = parts.problem.default_data()
     fields = parts.writer.bind(data)
     parts.lin.bind(fields["wb_params"], fields.get("srb_params"))
     parts.references.bind(fields)
     parts.lin.update_bound(q, v)
+    wb, srb = fields["wb_params"].copy(), fields.get("srb_params")
+    jc, rot = [a.copy() for a in parts.lin.jc], [a.copy() for a in parts.lin.sole_rot]
     parts.references.tick_bound(t, q, v, parts.lin.jc, parts.lin.sole_rot)
     parts.writer.write_bound()
+    tick = parts.references.tick(t, q, v, jc, rot)
+    ref = parts.problem.default_data()
+    parts.writer.write(ref, tick, wb, None if srb is None else srb.copy())
+    for group, arrays in pin_ref.arrays.items():
+        for f, a in arrays.items():
+            np.testing.assert_allclose(data.arrays[group][f], a, rtol=1e-9, atol=1e-9,
+                                       err_msg=f"{group}.{f}")
     for group, arrays in ref.arrays.items():
         for f, a in arrays.items():
             np.testing.assert_array_equal(data.arrays[group][f], a, err_msg=f"{group}.{f}")

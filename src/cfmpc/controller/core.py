@@ -78,7 +78,7 @@ class Controller:
         self.references = References(robot, cfg, self.models.n_wb, self.models.dt_wb,
                                      self.models.geometry.fz_max, nominal, kin=self.kin,
                                      cache_dir=cache_dir)
-        self.linearization = Linearization(robot)
+        self.linearization = Linearization(robot, kin=self.kin, cache_dir=cache_dir)
         self.writer = TermWriter(self.problem, self.models,
                                  open_cone_floor=cfg.solver.mask_open_bounds,
                                  cache_dir=cache_dir)

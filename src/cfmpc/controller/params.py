@@ -4,21 +4,40 @@ WB / transition nodes: q0 and eq. (3) at (q0, v0): A = M^-1 [B, J_l^T, J_r^T],
 a0 = -M^-1 (n + D v0), the LOCAL sole Jacobians J_c, contact (layout ``cfmpc.ocp.cascade.
 wb_param_layout``). SRB / terminal nodes: q0, mass, I(q0)^-1, p_c(q0) (eq. 8), contact. The
 contact entries are 1.0 here; the term writer sets each node's.
-One pass of Pinocchio (CRBA, NLE, joint Jacobians) on this object's own data serves both.
+:meth:`Linearization.update` computes them with Pinocchio (CRBA, NLE, joint Jacobians; the
+reference), :meth:`Linearization.update_bound` (the controller's tick) with one compiled
+function of :class:`cfmpc.rigid_body.RigidBodyDynamics` (the same terms to round-off).
 """
 
 from __future__ import annotations
 
+import os
+
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 
 from cfmpc.errors import CfmpcError
+from cfmpc.kinematics import SymbolicKinematics
+from cfmpc.rigid_body import RigidBodyDynamics, cholesky_solve
 from cfmpc.robot import Robot
+from cfmpc.solver.compiled import CompiledFunction
 
 __all__ = ["Linearization"]
 
 SIDES = ("left", "right")
 _LOCAL = pin.ReferenceFrame.LOCAL
+
+
+def _inv3_sx(a: ca.SX) -> ca.SX:
+    """Inverse of a 3 x 3 SX matrix (adjugate / determinant)."""
+    adj = ca.SX(3, 3)
+    for i in range(3):
+        for j in range(3):
+            r0, r1 = [k for k in range(3) if k != j]
+            c0, c1 = [k for k in range(3) if k != i]
+            adj[i, j] = (-1) ** (i + j) * (a[r0, c0] * a[r1, c1] - a[r0, c1] * a[r1, c0])
+    return adj / (a[0, 0] * adj[0, 0] + a[0, 1] * adj[1, 0] + a[0, 2] * adj[2, 0])
 
 
 def _inv3(a: np.ndarray) -> np.ndarray:
@@ -34,8 +53,12 @@ class Linearization:
     """Computes the stage parameters of a tick; keeps the sole Jacobians (``jc``) and the
     sole rotations (``sole_rot``, world from sole) at q0 of the last :meth:`update`."""
 
-    def __init__(self, robot: Robot) -> None:
+    def __init__(self, robot: Robot, *, kin: SymbolicKinematics | None = None,
+                 cache_dir: str | os.PathLike[str] | None = None) -> None:
         self.robot = robot
+        self._kin = kin
+        self._cache_dir = cache_dir
+        self._compiled: CompiledFunction | None = None  # built by bind()
         self._model = robot.pin_model
         self._data = self._model.createData()
         self._ids = [robot.sole_frame_ids[s] for s in SIDES]
@@ -62,16 +85,49 @@ class Linearization:
         """Make :meth:`update_bound` write the WB (and SRB) parameters into these arrays
         (float64, of the layouts' sizes), e.g. the term writer's input buffers."""
         for name, a, size in (("wb", wb_out, self._sizes[0]), ("srb", srb_out, self._sizes[1])):
-            if a is not None and (a.shape != (size,) or a.dtype != np.float64):
-                raise CfmpcError(f"Linearization.bind: {name}_out must be a float64 array "
-                                 f"of shape ({size},), got {a.dtype} {a.shape}")
+            if a is not None and (a.shape != (size,) or a.dtype != np.float64
+                                  or not a.flags.c_contiguous):
+                raise CfmpcError(f"Linearization.bind: {name}_out must be a C-contiguous "
+                                 f"float64 array of shape ({size},), got {a.dtype} {a.shape}")
+        if self._compiled is None:
+            self._compiled = self._build()
+        nv = self.robot.nv
+        self._jc_buf = [np.zeros((6, nv)), np.zeros((6, nv))]
+        self._rot_buf = [np.eye(3), np.eye(3)]
+        srb = srb_out if srb_out is not None else np.zeros(self._sizes[1])
+        self._compiled.bind([wb_out, srb, *self._jc_buf, *self._rot_buf])
         self._bound = self._views(wb_out, srb_out)
 
     def update_bound(self, q0: np.ndarray, v0: np.ndarray) -> None:
         """:meth:`update` into the bound arrays (:meth:`bind`)."""
-        if self._bound is None:
+        if self._bound is None or self._compiled is None:
             raise CfmpcError("Linearization.update_bound before bind")
-        self._compute(q0, v0, self._bound)
+        self._compiled.load_inputs((q0, v0))
+        self._compiled.run_bound()
+        self.jc, self.sole_rot = self._jc_buf, self._rot_buf
+
+    def _build(self) -> CompiledFunction:
+        """The compiled (q0, v0) -> (wb p, srb p, J_l, J_r, R_l, R_r) of update_bound."""
+        r = self.robot
+        kin = self._kin if self._kin is not None else SymbolicKinematics.from_robot(r)
+        rb = RigidBodyDynamics(kin)
+        q0, v0 = ca.SX.sym("q0", r.nq), ca.SX.sym("v0", r.nv)
+        t = rb.terms(q0, v0)
+        jac = [rb.frame_jacobian_local(q0, fid) for fid in self._ids]
+        rot = [rb.frame_rotation(q0, fid) for fid in self._ids]
+        rhs = ca.horzcat(ca.DM(r.B), jac[0].T, jac[1].T,
+                         t["n"] + ca.DM(r.damping) * v0)
+        sol = cholesky_solve(t["M"], rhs)
+        ones = ca.DM.ones(2)
+        wb = ca.vertcat(q0, ca.vec(sol[:, :-1]), -sol[:, -1], ca.vec(jac[0]), ca.vec(jac[1]),
+                        ones)
+        srb = ca.vertcat(q0, t["mass"], ca.vec(_inv3_sx(t["inertia_com"])), t["com"], ones)
+        outs = [ca.densify(o) for o in
+                (wb, srb, *(ca.vec(j.T) for j in jac), *(ca.vec(R.T) for R in rot))]
+        fn = ca.Function("cfmpc_linearization", [q0, v0], outs, ["q0", "v0"],
+                         ["wb", "srb", "jl", "jr", "rl", "rr"], {"cse": True})
+        shapes = [(self._sizes[0],), (self._sizes[1],), (6, r.nv), (6, r.nv), (3, 3), (3, 3)]
+        return CompiledFunction(fn, [(r.nq,), (r.nv,)], shapes, self._cache_dir)
 
     def _views(self, wb: np.ndarray, srb: np.ndarray | None) -> tuple:
         """Views of the parameter vectors' blocks: wb [q0, A (columns), -a0, J_l, J_r (column

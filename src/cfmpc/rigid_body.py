@@ -1,0 +1,171 @@
+"""CasADi SX rigid-body dynamics of a floating-base robot, in Pinocchio's conventions.
+
+For a configuration q0 (nq, quaternion [x, y, z, w]) and velocity v0 (nv; the base's linear
+and angular velocity in the base frame, then the joint rates), as SX expressions of the
+caller's symbols:
+
+* M: the joint-space inertia matrix (nv x nv; kg, kg m, kg m^2), armature on its diagonal
+  (``pinocchio.crba``);
+* n: the nonlinear effects, Coriolis / centrifugal and gravity (nv; N, N m)
+  (``pinocchio.nonLinearEffects``);
+* the composite rigid body of the whole robot in the base frame: mass (kg), CoM minus the
+  base origin (m), rotational inertia about the CoM (kg m^2) (``data.Ycrb[1]`` after crba);
+* a frame's LOCAL Jacobian (6 x nv: [linear; angular] velocity in the frame) and its world
+  rotation.
+
+M and n come from Kane's equations with v as the generalized speeds: with the partial
+velocities Jv_i = d V_i / d v, Jw_i = d W_i / d v of each body's CoM velocity V_i and angular
+velocity W_i (base-frame coordinates), M = sum m_i Jv_i^T Jv_i + Jw_i^T I_i Jw_i and
+n = sum Jv_i^T m_i (a_i - g) + Jw_i^T (I_i alpha_i + W_i x I_i W_i), where a_i, alpha_i are
+the accelerations at v-dot = 0 (the base frame's rotation included) and g the gravity in the
+base frame. Body poses come from :class:`cfmpc.kinematics.SymbolicKinematics`.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+from casadi import SX
+
+from cfmpc.kinematics import SymbolicKinematics
+
+__all__ = ["RigidBodyDynamics"]
+
+
+def _skew_cross(a: SX, b: SX) -> SX:
+    return ca.cross(a, b)
+
+
+class RigidBodyDynamics:
+    """Symbolic M, n, composite inertia and frame Jacobians of ``kin``'s Pinocchio model."""
+
+    def __init__(self, kin: SymbolicKinematics) -> None:
+        self.kin = kin
+        model: pin.Model = kin._model
+        self._model = model
+        self._inertias = []
+        for i in range(1, model.njoints):
+            y = model.inertias[i]
+            self._inertias.append((i, float(y.mass), np.array(y.lever, dtype=float),
+                                   np.array(y.inertia, dtype=float)))
+        self._armature = np.array(model.armature, dtype=float)
+        self._gravity = np.array(model.gravity.linear, dtype=float)
+
+    # ------------------------------------------------------------------ helpers
+    def _chain(self, i: int) -> list[int]:
+        """Joints from i up to (without) the root free flyer."""
+        out = []
+        while i > 1:
+            out.append(i)
+            i = self.kin._joints[i].parent
+        return out
+
+    def _axis(self, g, j: int) -> SX:
+        """Joint j's axis in the base frame."""
+        jt = self.kin._joints[j]
+        R, _ = g.joint_rel(j)
+        if jt.kind == "aligned":
+            return jt.sign * R[:, jt.axis]
+        return ca.mtimes(R, SX(ca.DM(jt.axis)))
+
+    def _point_velocity(self, g, point: SX, joint: int, v: SX) -> tuple[SX, SX]:
+        """(linear velocity of ``point`` (base frame, fixed to ``joint``'s body), angular
+        velocity of that body), both in base-frame coordinates, linear in v."""
+        lin = v[0:3] + _skew_cross(v[3:6], point)
+        ang = v[3:6]
+        for j in self._chain(joint):
+            a = self._axis(g, j)
+            _, p_j = g.joint_rel(j)
+            rate = v[self.kin._joints[j].iv]
+            lin = lin + _skew_cross(a, point - p_j) * rate
+            ang = ang + a * rate
+        return lin, ang
+
+    # ------------------------------------------------------------------ terms
+    def terms(self, q0: SX, v0: SX) -> dict[str, SX]:
+        """M, n, mass, com, inertia_com (see the module docstring) at (q0, v0)."""
+        kin, nv = self.kin, self.kin.nv
+        g = kin._poses(SX.zeros(nv), q0)
+        R_b, _ = g.base()
+        grav = ca.mtimes(R_b.T, SX(ca.DM(self._gravity)))
+        w_b = v0[3:6]
+        # joint rates as the direction of q0 (the bodies' relative poses depend on the angles)
+        qdot = SX.zeros(kin.nq)
+        for j in range(2, self._model.njoints):
+            jt = kin._joints[j]
+            qdot[jt.iq] = v0[jt.iv]
+        vs = SX.sym("v", nv)  # for the partial velocities (the terms are linear in v)
+        M = SX(ca.DM(np.diag(self._armature)))
+        n = SX.zeros(nv)
+        mass, first = 0.0, SX.zeros(3)
+        bodies = []
+        for i, m, c, inertia in self._inertias:
+            R_i, p_i = g.joint_rel(i)
+            r = p_i + ca.mtimes(R_i, SX(ca.DM(c)))
+            Iw = ca.mtimes([R_i, SX(ca.DM(inertia)), R_i.T])
+            V, W = self._point_velocity(g, r, i, vs)
+            Jv, Jw = ca.jacobian(V, vs), ca.jacobian(W, vs)
+            V0, W0 = ca.mtimes(Jv, v0), ca.mtimes(Jw, v0)
+            a = ca.jtimes(V0, q0, qdot) + _skew_cross(w_b, V0)
+            alpha = ca.jtimes(W0, q0, qdot) + _skew_cross(w_b, W0)
+            M = M + m * ca.mtimes(Jv.T, Jv) + ca.mtimes([Jw.T, Iw, Jw])
+            n = n + ca.mtimes(Jv.T, m * (a - grav)) + ca.mtimes(
+                Jw.T, ca.mtimes(Iw, alpha) + _skew_cross(W0, ca.mtimes(Iw, W0)))
+            mass += m
+            first = first + m * r
+            bodies.append((m, r, Iw))
+        com = first / mass
+        inertia_com = SX.zeros(3, 3)
+        for m, r, Iw in bodies:
+            d = r - com
+            inertia_com = inertia_com + Iw + m * (ca.dot(d, d) * SX.eye(3) - ca.mtimes(d, d.T))
+        return {"M": M, "n": n, "mass": SX(mass), "com": com, "inertia_com": inertia_com}
+
+    def frame_jacobian_local(self, q0: SX, fid: int) -> SX:
+        """LOCAL 6 x nv Jacobian of frame ``fid`` (``pinocchio.getFrameJacobian``, LOCAL)."""
+        kin, nv = self.kin, self.kin.nv
+        g = kin._poses(SX.zeros(nv), q0)
+        jid = kin._frame(fid)[0]
+        R_f, p_f = g.frame_rel(fid)
+        vs = SX.sym("v", nv)
+        lin, ang = self._point_velocity(g, p_f, jid, vs)
+        return ca.jacobian(ca.vertcat(ca.mtimes(R_f.T, lin), ca.mtimes(R_f.T, ang)), vs)
+
+    def frame_rotation(self, q0: SX, fid: int) -> SX:
+        """World rotation of frame ``fid`` (3 x 3)."""
+        return self.kin._poses(SX.zeros(self.kin.nv), q0).frame_rotation(fid)
+
+
+def cholesky_solve(M: SX, rhs: SX) -> SX:
+    """M^-1 rhs for a symmetric positive definite SX matrix M (dense Cholesky M = L L^T with
+    the structural zeros of M kept out of the expressions)."""
+    n = M.shape[0]
+    L = [[None] * n for _ in range(n)]
+    for j in range(n):
+        s = M[j, j]
+        for k in range(j):
+            s = s - L[j][k] * L[j][k]
+        d = ca.sqrt(s)
+        L[j][j] = d
+        for i in range(j + 1, n):
+            s = M[i, j]
+            for k in range(j):
+                s = s - L[i][k] * L[j][k]
+            L[i][j] = s / d
+    cols = []
+    for c in range(rhs.shape[1]):
+        y = [None] * n
+        for i in range(n):
+            s = rhs[i, c]
+            for k in range(i):
+                s = s - L[i][k] * y[k]
+            y[i] = s / L[i][i]
+        x = [None] * n
+        for i in reversed(range(n)):
+            s = y[i]
+            for k in range(i + 1, n):
+                s = s - L[k][i] * x[k]
+            x[i] = s / L[i][i]
+        cols.append(ca.vertcat(*x))
+    return ca.horzcat(*cols)
