@@ -138,34 +138,21 @@ class RigidBodyDynamics:
 
 
 def cholesky_solve(M: SX, rhs: SX) -> SX:
-    """M^-1 rhs for a symmetric positive definite SX matrix M (dense Cholesky M = L L^T with
-    the structural zeros of M kept out of the expressions)."""
+    """M^-1 rhs for a symmetric positive definite SX matrix M: a dense Cholesky M = L L^T by
+    columns, then the two triangular solves for all columns of rhs at once (matrix
+    operations, so structural zeros of M stay out of the expressions)."""
     n = M.shape[0]
-    L = [[None] * n for _ in range(n)]
+    L = SX(n, n)
     for j in range(n):
-        s = M[j, j]
-        for k in range(j):
-            s = s - L[j][k] * L[j][k]
-        d = ca.sqrt(s)
-        L[j][j] = d
-        for i in range(j + 1, n):
-            s = M[i, j]
-            for k in range(j):
-                s = s - L[i][k] * L[j][k]
-            L[i][j] = s / d
-    cols = []
-    for c in range(rhs.shape[1]):
-        y = [None] * n
-        for i in range(n):
-            s = rhs[i, c]
-            for k in range(i):
-                s = s - L[i][k] * y[k]
-            y[i] = s / L[i][i]
-        x = [None] * n
-        for i in reversed(range(n)):
-            s = y[i]
-            for k in range(i + 1, n):
-                s = s - L[k][i] * x[k]
-            x[i] = s / L[i][i]
-        cols.append(ca.vertcat(*x))
-    return ca.horzcat(*cols)
+        row = L[j, :j]
+        d = ca.sqrt(M[j, j] - ca.mtimes(row, row.T))
+        L[j, j] = d
+        if j + 1 < n:
+            L[j + 1:, j] = (M[j + 1:, j] - ca.mtimes(L[j + 1:, :j], row.T)) / d
+    y = SX(n, rhs.shape[1])
+    for i in range(n):
+        y[i, :] = (rhs[i, :] - ca.mtimes(L[i, :i], y[:i, :])) / L[i, i]
+    x = SX(n, rhs.shape[1])
+    for i in reversed(range(n)):
+        x[i, :] = (y[i, :] - ca.mtimes(L[i + 1:, i].T, x[i + 1:, :])) / L[i, i]
+    return x
