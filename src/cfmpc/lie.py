@@ -25,6 +25,7 @@ __all__ = [
     "so3_exp",
     "so3_log",
     "quat_matrix",
+    "quat_matrix_entries",
     "quat_mul",
     "quat_exp",
     "quat_log",
@@ -103,21 +104,22 @@ def _xyzw(quat: Any, order: str) -> np.ndarray:
     raise ValueError(f"quaternion order must be 'xyzw' or 'wxyz', got {order!r}")
 
 
+def quat_matrix_entries(x: float, y: float, z: float, w: float) -> tuple[float, ...]:
+    """The 9 entries (row by row) of quat_matrix of one quaternion [x, y, z, w], as floats:
+    the same operations in the same order as the batched quat_matrix."""
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y))
+
+
 def quat_matrix(quat: Any, order: str = "xyzw") -> np.ndarray:
     """Rotation matrices (..., 3, 3) of quaternions (..., 4), normalized first (not zero).
     The norm is a sum in a fixed order, so a batch gives exactly the one-by-one results."""
     q = _xyzw(quat, order)
     if q.ndim == 1:
-        x, y, z, w = (float(a) for a in q)
-        n = math.sqrt(x * x + y * y + z * z + w * w)
-        x, y, z, w = x / n, y / n, z / n, w / n
-        return np.array(
-            [
-                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-            ]
-        )
+        return np.array(quat_matrix_entries(*(float(a) for a in q))).reshape(3, 3)
     x, y, z, w = np.moveaxis(q, -1, 0)
     n = np.sqrt(x * x + y * y + z * z + w * w)
     x, y, z, w = x / n, y / n, z / n, w / n

@@ -12,11 +12,13 @@ does). Wrong sizes, NaN/inf and zero quaternions raise `StateError`.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cfmpc.errors import RobotError
-from cfmpc.lie import quat_matrix
+from cfmpc.lie import quat_matrix, quat_matrix_entries
 
 __all__ = [
     "StateError",
@@ -123,6 +125,15 @@ def mj_to_pin_v(qpos: ArrayLike, qvel: ArrayLike) -> NDArray[np.float64]:
     """Pinocchio v from MuJoCo (qpos, qvel): v = [R^T qvel[0:3], qvel[3:6], qvel[6:]]."""
     qa, va = _qv(qpos, qvel, "mj_to_pin_v", "qpos", "qvel")
     out = va.copy()
+    if qa.ndim == 1:  # one state: the batch's operations in the same order, on floats
+        w, x, y, z = qa[3:7].tolist()
+        if math.sqrt(w * w + x * x + y * y + z * z) < 1e-12:
+            raise StateError("mj_to_pin_v: qpos: zero quaternion")
+        r = quat_matrix_entries(x, y, z, w)
+        v0, v1, v2 = va[0:3].tolist()
+        out[0:3] = (r[0] * v0 + r[3] * v1 + r[6] * v2, r[1] * v0 + r[4] * v1 + r[7] * v2,
+                    r[2] * v0 + r[5] * v1 + r[8] * v2)
+        return out
     out[..., 0:3] = _apply_t(_rot_mj(qa, "mj_to_pin_v", "qpos"), va[..., 0:3])
     return out
 

@@ -112,6 +112,7 @@ _BAD_WARNINGS = tuple(
     (int(getattr(mujoco.mjtWarning, name)), name[len("mjWARN_") :])
     for name in ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC", "mjWARN_BADCTRL")
 )
+_BAD_WARNING_IDS = np.array([idx for idx, _ in _BAD_WARNINGS])
 
 
 def versions() -> dict[str, str]:
@@ -181,13 +182,16 @@ def implausible_state(
     if q.shape != (robot.nq,) or v.shape != (robot.nv,):
         return f"shapes q {q.shape}, v {v.shape}, expected ({robot.nq},), ({robot.nv},)"
     for name, arr in (("q", q), ("v", v)):
+        if np.isfinite(arr).all():
+            continue
         bad = np.flatnonzero(~np.isfinite(arr))
-        if bad.size:
-            return f"{name}[{bad[0]}] = {float(arr[bad[0]])!r} is not finite"
-    norm = float(np.linalg.norm(q[3:7]))
+        return f"{name}[{bad[0]}] = {float(arr[bad[0]])!r} is not finite"
+    b = q[3:7].tolist() + v[0:6].tolist()
+    norm = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2] + b[3] * b[3])
     if abs(norm - 1.0) > 1e-3:
         return f"base quaternion q[3:7] has norm {norm:.6g}, not 1"
-    lin, ang = float(np.linalg.norm(v[0:3])), float(np.linalg.norm(v[3:6]))
+    lin = math.sqrt(b[4] * b[4] + b[5] * b[5] + b[6] * b[6])
+    ang = math.sqrt(b[7] * b[7] + b[8] * b[8] + b[9] * b[9])
     if lin > PLAUSIBLE_BASE_SPEED:
         return f"base speed |v[0:3]| = {lin:.4g} m/s exceeds {PLAUSIBLE_BASE_SPEED:g} m/s"
     if ang > PLAUSIBLE_BASE_RATE:
@@ -417,8 +421,11 @@ class Simulation:
         return f
 
     def _check_warnings(self, d: mujoco.MjData) -> None:
+        counts = d.warning.number
+        if not counts[_BAD_WARNING_IDS].any():
+            return
         for idx, name in _BAD_WARNINGS:
-            if d.warning[idx].number > 0:
+            if counts[idx] > 0:
                 raise _Stop(
                     "error",
                     f"simulation unstable at t = {self.step * self.dt:.3f} s: MuJoCo warning "
