@@ -99,7 +99,9 @@ class Linearization:
         self._bound = self._views(wb_out, srb_out)
 
     def update_bound(self, q0: np.ndarray, v0: np.ndarray) -> None:
-        """:meth:`update` into the bound arrays (:meth:`bind`)."""
+        """The parameters of :meth:`update`, from the compiled rigid-body function, into the
+        bound arrays (:meth:`bind`); ``jc`` and ``sole_rot`` are then this object's buffers
+        (overwritten by the next call)."""
         if self._bound is None or self._compiled is None:
             raise CfmpcError("Linearization.update_bound before bind")
         self._compiled.load_inputs((q0, v0))
