@@ -83,3 +83,41 @@ def test_cholesky_solve_against_numpy():
     f = ca.Function("s", [m, b], [cholesky_solve(m, b)])
     np.testing.assert_allclose(np.array(f(spd, rhs)), np.linalg.solve(spd, rhs), rtol=1e-12,
                                atol=1e-13)
+
+
+def test_hand_built_chain_with_an_unaligned_axis():
+    """A free flyer carrying RevoluteUnaligned -> RX -> RY bodies at random placements, with
+    random inertias and armature: every term against Pinocchio."""
+    pin.seed(7)
+    model = pin.Model()
+    parent = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")
+    model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
+    axis = np.array([0.3, -0.5, 0.8])
+    for k, joint in enumerate([pin.JointModelRevoluteUnaligned(axis / np.linalg.norm(axis)),
+                               pin.JointModelRX(), pin.JointModelRY()]):
+        parent = model.addJoint(parent, joint, pin.SE3.Random(), f"j{k}")
+        model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
+    fid = model.addFrame(pin.Frame("sole", parent, pin.SE3.Random(), pin.FrameType.OP_FRAME))
+    model.armature = np.concatenate([np.zeros(6), [0.02, 0.03, 0.01]])
+    kin = SymbolicKinematics(model, {"left": "sole"}, {"left": "sole"}, sides=("left",))
+    rb = RigidBodyDynamics(kin)
+    q0, v0 = ca.SX.sym("q0", model.nq), ca.SX.sym("v0", model.nv)
+    t = rb.terms(q0, v0)
+    fn = ca.Function("rb", [q0, v0], [t["M"], t["n"], t["com"], t["inertia_com"],
+                                      rb.frame_jacobian_local(q0, fid)])
+    data = model.createData()
+    rng = np.random.default_rng(2)
+    for _ in range(4):
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        v = rng.normal(size=model.nv)
+        M, n, com, inertia, J = (np.array(a) for a in fn(q, v))
+        M_ref = pin.crba(model, data, q)
+        np.testing.assert_allclose(M, np.triu(M_ref) + np.triu(M_ref, 1).T, atol=1e-12)
+        np.testing.assert_allclose(n.ravel(), pin.nonLinearEffects(model, data, q, v),
+                                   atol=1e-11)
+        np.testing.assert_allclose(com.ravel(), data.Ycrb[1].lever, atol=1e-13)
+        np.testing.assert_allclose(inertia, data.Ycrb[1].inertia, atol=1e-12)
+        pin.computeJointJacobians(model, data, q)
+        pin.framesForwardKinematics(model, data, q)
+        np.testing.assert_allclose(J, pin.getFrameJacobian(model, data, fid,
+                                                           pin.ReferenceFrame.LOCAL), atol=1e-12)
