@@ -6,9 +6,10 @@ on a fresh controller, replays its states and times each part of Controller.step
 
   integral action, stage parameters (Linearization.update_bound), references (the compiled
   tick function into the term writer's inputs, the gait schedule included: tick_bound), term
-  writing (write_bound), x0, warm start (time shift, re-chart, set_iterate), the solver's
-  sends (flush: one crossing), the C solve (acados' own time and the glue beyond it) and,
-  for comparison, the whole step; the controller's bound path, as Controller.step runs it.
+  writing (write_bound), x0, warm start (the plan re-charted into the solver's iterate
+  buffers: Controller._warm_start), the solver's sends (flush: one crossing), the C solve
+  (acados' own time and the glue beyond it) and, for comparison, the whole step; the
+  controller's bound path, as Controller.step runs it.
 
 Each part is timed on its own call after the tick's real step has run (with the same
 inputs; the integral action's offset is restored after its timed call), so the solver state
@@ -69,9 +70,7 @@ def main() -> None:
                   lin.sole_rot)
             timed("term writing", writer.write_bound)
             timed("x0", solver.data.set_x0, ctl._x0)
-            xg, ug = timed("warm start: time shift", ctl._time_shifted, t)
-            g = timed("warm start: re-chart", ctl._recharted_guess, xg, q)
-            timed("warm start: set_iterate", solver.set_iterate, g, ug)
+            timed("warm start (re-chart into the solver's buffers)", ctl._warm_start, t, q)
             timed("sends (flush)", solver._flush)
     width = max(len(k) for k in times)
     print(f"{args.config}: {len(times['whole step'])} ticks; median / p99 (us)")

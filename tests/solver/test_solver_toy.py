@@ -238,6 +238,17 @@ def test_set_iterate_is_sent_with_the_solve_and_read_back(toy, cache_dir):
             s.set_iterate(np.zeros(x.size + 1))
         with pytest.raises(SolverError, match="iterate u needs"):
             s.set_iterate(x_in, np.full(u.size, np.nan))
+        # written in place into the iterate buffers: the same as set_iterate
+        np.copyto(s.iterate_buffer("x"), x_in)
+        np.copyto(s.iterate_buffer("u"), u)
+        s.use_iterate_buffers()
+        np.testing.assert_array_equal(s.get("x"), x_in)
+        np.testing.assert_array_equal(s.get("u"), u)
+        s.iterate_buffer("u")[0] = np.inf
+        with pytest.raises(SolverError, match="iterate u needs"):
+            s.use_iterate_buffers(x=False)
+        with pytest.raises(SolverError, match="no iterate buffer 'lam'"):
+            s.iterate_buffer("lam")
 
 
 def test_cold_start_option(toy, cache_dir):

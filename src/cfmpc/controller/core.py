@@ -102,6 +102,8 @@ class Controller:
         self._rechart = CompiledFunction(
             *rechart_function(int(offs[-1]), robot.nq, [int(o) for o in offs[:-1]], joints),
             cache_dir)
+        # the warm start's states are re-charted straight into the solver's iterate buffer
+        self._rechart.bind([self.solver.iterate_buffer("x")])
         self._x0 = np.zeros(2 * nv)
         n_wb, n_srb = self.n_wb, self.n_srb
         nx_wb, nu_wb = self.models.wb.nx, self.models.wb.nu
@@ -159,6 +161,20 @@ class Controller:
             a = flats[flat][sl].reshape(rows, -1)
             a[:-1] += f * (a[1:] - a[:-1])
         return x, u
+
+    def _warm_start(self, t: float, q: np.ndarray) -> None:
+        """The next solve's iterate: the previous plan (time-shifted with
+        controller.warm_start_shift), its states re-charted around q, written into the
+        solver's iterate buffers (the solver's u is the last solution's, sent again after a
+        failed solve)."""
+        if self.cfg.controller.warm_start_shift:
+            x, u = self._time_shifted(t)
+        else:
+            x, u = self._plan_x, self._plan_u
+        np.copyto(self.solver.iterate_buffer("u"), u)
+        self._rechart.load_inputs((x, self._plan[1], q))
+        self._rechart.run_bound()
+        self.solver.use_iterate_buffers()
 
     def _recharted_guess(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
         """States x of the previous plan (concatenated) re-expressed around q
@@ -275,9 +291,7 @@ class Controller:
         if self._plan is None:
             self.solver.set_iterate(*self._initial_guess(q, v))
         else:
-            # the solver's iterate u is the last solution's (sent again after a failed solve)
-            x_guess, u_guess = self._time_shifted(t)
-            self.solver.set_iterate(self._recharted_guess(x_guess, q), u_guess)
+            self._warm_start(t, q)
         t_prep = time.perf_counter()
         try:
             res = self.solver.solve()

@@ -389,6 +389,28 @@ class Solver:
             self._pending[name] = buf
         self._needs_guess = False
 
+    def iterate_buffer(self, field: str) -> np.ndarray:
+        """The array :meth:`set_iterate` copies ``field`` ("x" or "u", all stages
+        concatenated) into: a producer may write the next iterate there in place, then call
+        :meth:`use_iterate_buffers` (never rebind or resize it)."""
+        if field not in self._next:
+            raise SolverError(f"problem '{self.problem.name}': no iterate buffer {field!r} "
+                              "(x or u)")
+        return self._next[field]
+
+    def use_iterate_buffers(self, x: bool = True, u: bool = True) -> None:
+        """Take what was written into :meth:`iterate_buffer` ("x" and / or "u") as the
+        iterate, as :meth:`set_iterate` does with its arguments; non-finite values raise."""
+        for name, use in (("x", x), ("u", u)):
+            if not use:
+                continue
+            buf = self._next[name]
+            if not np.isfinite(buf).all():
+                raise SolverError(f"problem '{self.problem.name}': iterate {name} needs "
+                                  f"{buf.size} finite values (iterate buffer)")
+            self._pending[name] = buf
+        self._needs_guess = False
+
     def qp_hessian(self, stage: int) -> np.ndarray:
         """Stage ``stage``'s QP Hessian block ((nu + nx) square, [u; x] order) as the last QP
         saw it: Gauss-Newton, plus the Levenberg-Marquardt term, regularized."""
