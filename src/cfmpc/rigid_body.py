@@ -30,11 +30,7 @@ from casadi import SX
 
 from cfmpc.kinematics import SymbolicKinematics
 
-__all__ = ["RigidBodyDynamics"]
-
-
-def _skew_cross(a: SX, b: SX) -> SX:
-    return ca.cross(a, b)
+__all__ = ["RigidBodyDynamics", "cholesky_solve"]
 
 
 class RigidBodyDynamics:
@@ -72,13 +68,13 @@ class RigidBodyDynamics:
     def _point_velocity(self, g, point: SX, joint: int, v: SX) -> tuple[SX, SX]:
         """(linear velocity of ``point`` (base frame, fixed to ``joint``'s body), angular
         velocity of that body), both in base-frame coordinates, linear in v."""
-        lin = v[0:3] + _skew_cross(v[3:6], point)
+        lin = v[0:3] + ca.cross(v[3:6], point)
         ang = v[3:6]
         for j in self._chain(joint):
             a = self._axis(g, j)
             _, p_j = g.joint_rel(j)
             rate = v[self.kin._joints[j].iv]
-            lin = lin + _skew_cross(a, point - p_j) * rate
+            lin = lin + ca.cross(a, point - p_j) * rate
             ang = ang + a * rate
         return lin, ang
 
@@ -107,11 +103,11 @@ class RigidBodyDynamics:
             V, W = self._point_velocity(g, r, i, vs)
             Jv, Jw = ca.jacobian(V, vs), ca.jacobian(W, vs)
             V0, W0 = ca.mtimes(Jv, v0), ca.mtimes(Jw, v0)
-            a = ca.jtimes(V0, q0, qdot) + _skew_cross(w_b, V0)
-            alpha = ca.jtimes(W0, q0, qdot) + _skew_cross(w_b, W0)
+            a = ca.jtimes(V0, q0, qdot) + ca.cross(w_b, V0)
+            alpha = ca.jtimes(W0, q0, qdot) + ca.cross(w_b, W0)
             M = M + m * ca.mtimes(Jv.T, Jv) + ca.mtimes([Jw.T, Iw, Jw])
             n = n + ca.mtimes(Jv.T, m * (a - grav)) + ca.mtimes(
-                Jw.T, ca.mtimes(Iw, alpha) + _skew_cross(W0, ca.mtimes(Iw, W0)))
+                Jw.T, ca.mtimes(Iw, alpha) + ca.cross(W0, ca.mtimes(Iw, W0)))
             mass += m
             first = first + m * r
             bodies.append((m, r, Iw))
