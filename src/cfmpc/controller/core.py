@@ -46,6 +46,7 @@ __all__ = ["Controller", "make_controller"]
 
 SIDES = ("left", "right")
 _TIMING_FIELDS = tuple(f.name for f in dataclasses.fields(Timing))
+_TIMING_KEYS = tuple((f"solver_{k}", k) for k in _TIMING_FIELDS)
 
 
 class Controller:
@@ -130,7 +131,8 @@ class Controller:
                     w_row += [row] * (sl.stop - sl.start)
                     w_side += [side_k] * (sl.stop - sl.start)
             u_off += st.nu
-        self._wrench_at = (np.array(w_idx), np.array(w_row), np.array(w_side))
+        # u entries of each node's wrenches, and the flat index of their (node, side) contact
+        self._wrench_at = (np.array(w_idx), np.array(w_row) * 2 + np.array(w_side))
         self._phase_dt = {"x_wb": self.models.dt_wb, "u_wb": self.models.dt_wb,
                           "x_srb": self.models.dt_srb, "u_srb": self.models.dt_srb}
         self.reset(0.0, robot.q_stand, np.zeros(nv))
@@ -305,8 +307,8 @@ class Controller:
             # wrench at its free, solved value (stale stance forces) made the node that
             # touches down start from them: on the 60 s walks at (0.6, +-0.2, +-0.6) the robot
             # fell (robustness suite, 2026-12-16); from 0 it walks as before the change
-            idx, rows, sides = self._wrench_at
-            res.u_flat[idx] *= contact[rows, sides]
+            idx, at = self._wrench_at
+            res.u_flat[idx] *= contact.reshape(-1)[at]
         ok = res is not None and res.status in (0, 2) and bool(
             np.isfinite(self.solver.last_u).all())
         fallback = None
@@ -325,12 +327,12 @@ class Controller:
             if self.cfg.controller.fallback == "abort":
                 raise SolverError(f"controller: solve failed at t = {t:.3f} s ({fallback})")
             tau = self._fallback_tau(t_meas, v)
-        tau = np.clip(tau, self.robot.tau_min, self.robot.tau_max)
+        tau = np.minimum(np.maximum(tau, self.robot.tau_min), self.robot.tau_max)
         self._last_tau = tau
         t_end = time.perf_counter()
         if self.cfg.controller.realtime:
             self._update_delay(t_end - t_start)
-        timing = ({f"solver_{k}": getattr(res.timing, k) for k in _TIMING_FIELDS}
+        timing = ({key: getattr(res.timing, k) for key, k in _TIMING_KEYS}
                   if res is not None else {})
         timing.update(lin_terms=t_lin - t_start, prepare=t_prep - t_start,
                       solve_call=t_solve - t_prep, finish=t_end - t_solve)

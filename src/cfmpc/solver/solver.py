@@ -184,11 +184,19 @@ class Solver:
         self._next = {"x": np.zeros_like(self._x_buf), "u": np.zeros_like(self._u_buf)}
         self._pending: dict[str, np.ndarray] = {}
         self._stats = np.zeros(len(self._tab["stats"]))
+        self._stats_ptr = self._stats.ctypes.data
+        S = self._tab["stats"]
+        self._S_rows = S["rows"]
+        # the stats entries solve() reports, as positions in the stats array
+        self._S_timing = [S[k] for k in ("time_tot", "time_lin", "time_qp", "time_qp_solver",
+                                         "time_reg", "time_glue")]
+        self._S_result = [S[k] for k in ("sqp_iter", "qp_iter", "cost", "res_stat", "res_eq",
+                                         "res_ineq", "res_comp")]
         self._iter_buf = np.zeros((options.max_iter, len(self._tab["iter_cols"])))
         self._result_ptrs = (self._x_buf.ctypes.data, self._x_buf.size, self._u_buf.ctypes.data,
                              self._u_buf.size, self._iter_buf.ctypes.data)
-        self._iter_cols = [self._tab["iter_cols"][c] for c in ITER_COLUMNS
-                           if c in self._tab["iter_cols"]]
+        self._iter_cols = np.array([self._tab["iter_cols"][c] for c in ITER_COLUMNS
+                                    if c in self._tab["iter_cols"]], dtype=np.intp)
         self._guess_x: list[np.ndarray] | None = None
         self._guess_u: list[np.ndarray] | None = None
         self._needs_guess = True
@@ -518,38 +526,30 @@ class Solver:
             if not self.options.warm_start:
                 self._lib.cfmpc_reset_duals(self._h())
         h = self._h()
-        st = self._stats
-        status = int(self._lib.cfmpc_solve(h, st.ctypes.data))
-        S = self._tab["stats"]
-        rows = int(st[S["rows"]])
+        status = int(self._lib.cfmpc_solve(h, self._stats_ptr))
+        st = self._stats.tolist()
+        rows = int(st[self._S_rows])
         self._lib.cfmpc_results(h, *self._result_ptrs, rows)
         xc, uc = self._x_buf.copy(), self._u_buf.copy()
         x = [xc[sl] for sl in self._x_slices]
         u = [uc[sl] for sl in self._u_slices]
         t3 = time.perf_counter()
-        glue = float(st[S["time_glue"]])
-        timing = Timing(
-            total=t3 - t0,
-            acados=float(st[S["time_tot"]]),
-            lin=float(st[S["time_lin"]]),
-            qp=float(st[S["time_qp"]]),
-            qp_solver=float(st[S["time_qp_solver"]]),
-            reg=float(st[S["time_reg"]]),
-            glue=glue - float(st[S["time_tot"]]),
-            python=(t3 - t0) - glue,
-        )
+        tot, lin, qp, qp_solver, reg, glue = (st[i] for i in self._S_timing)
+        timing = Timing(total=t3 - t0, acados=tot, lin=lin, qp=qp, qp_solver=qp_solver,
+                        reg=reg, glue=glue - tot, python=(t3 - t0) - glue)
         if status == -3:
             raise SolverError(f"problem '{self.problem.name}': a lower bound exceeds its upper "
                               "bound once the expressions' offsets are applied")
+        sqp_iter, qp_iter, cost, r_stat, r_eq, r_ineq, r_comp = (st[i] for i in self._S_result)
         return SolveResult(
             status=status,
             status_name=STATUS_NAMES.get(status, str(status)),
-            sqp_iter=int(st[S["sqp_iter"]]),
-            qp_iter=int(st[S["qp_iter"]]),
-            cost=float(st[S["cost"]]),
-            residuals={k: float(st[S["res_" + k]]) for k in ("stat", "eq", "ineq", "comp")},
+            sqp_iter=int(sqp_iter),
+            qp_iter=int(qp_iter),
+            cost=cost,
+            residuals={"stat": r_stat, "eq": r_eq, "ineq": r_ineq, "comp": r_comp},
             timing=timing,
-            iterations=self._iter_buf[:rows][:, self._iter_cols].copy(),
+            iterations=self._iter_buf[:rows, self._iter_cols],
             x=x,
             u=u,
             x_flat=xc,
