@@ -398,17 +398,21 @@ class _VelocityGraph:
         self._rel[i] = (w, vel)
         return w, vel
 
+    def point_velocity(self, jid: int, p: SX) -> tuple[SX, SX]:
+        """(linear velocity of the point p (base frame) fixed to joint jid's body, angular
+        velocity of that body), both in base-frame coordinates."""
+        w_j, v_j = self.joint_rel(jid)
+        _, p_j = self.poses.joint_rel(jid)
+        v_b, w_b = self.v[0:3], self.v[3:6]
+        return v_b + ca.cross(w_b, p) + v_j + ca.cross(w_j, p - p_j), w_b + w_j
+
     def frame_velocity(self, fid: int) -> SX:
         """[linear; angular] world velocity of frame fid (LOCAL_WORLD_ALIGNED), 6x1."""
         if fid not in self._memo:
             jid = self.poses.kin._frame(fid)[0]
-            w_j, v_j = self.joint_rel(jid)
-            _, p_j = self.poses.joint_rel(jid)
-            _, p_f = self.poses.frame_rel(fid)
+            lin, ang = self.point_velocity(jid, self.poses.frame_rel(fid)[1])
             R_b = self.poses.base()[0]
-            v_b, w_b = self.v[0:3], self.v[3:6]
-            lin = v_b + ca.cross(w_b, p_f) + v_j + ca.cross(w_j, p_f - p_j)
-            self._memo[fid] = ca.vertcat(ca.mtimes(R_b, lin), ca.mtimes(R_b, w_b + w_j))
+            self._memo[fid] = ca.vertcat(ca.mtimes(R_b, lin), ca.mtimes(R_b, ang))
         return self._memo[fid]
 
 

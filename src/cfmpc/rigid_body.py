@@ -15,7 +15,8 @@ caller's symbols:
 
 M and n come from Kane's equations with v as the generalized speeds: with the partial
 velocities Jv_i = d V_i / d v, Jw_i = d W_i / d v of each body's CoM velocity V_i and angular
-velocity W_i (base-frame coordinates), M = sum m_i Jv_i^T Jv_i + Jw_i^T I_i Jw_i and
+velocity W_i (base-frame coordinates, from the kinematics' velocity graph),
+M = sum m_i Jv_i^T Jv_i + Jw_i^T I_i Jw_i and
 n = sum Jv_i^T m_i (a_i - g) + Jw_i^T (I_i alpha_i + W_i x I_i W_i), where a_i, alpha_i are
 the accelerations at v-dot = 0 (the base frame's rotation included) and g the gravity in the
 base frame. Body poses come from :class:`cfmpc.kinematics.SymbolicKinematics`.
@@ -48,41 +49,13 @@ class RigidBodyDynamics:
         self._armature = np.array(model.armature, dtype=float)
         self._gravity = np.array(model.gravity.linear, dtype=float)
 
-    # ------------------------------------------------------------------ helpers
-    def _chain(self, i: int) -> list[int]:
-        """Joints from i up to (without) the root free flyer."""
-        out = []
-        while i > 1:
-            out.append(i)
-            i = self.kin._joints[i].parent
-        return out
-
-    def _axis(self, g, j: int) -> SX:
-        """Joint j's axis in the base frame."""
-        jt = self.kin._joints[j]
-        R, _ = g.joint_rel(j)
-        if jt.kind == "aligned":
-            return jt.sign * R[:, jt.axis]
-        return ca.mtimes(R, SX(ca.DM(jt.axis)))
-
-    def _point_velocity(self, g, point: SX, joint: int, v: SX) -> tuple[SX, SX]:
-        """(linear velocity of ``point`` (base frame, fixed to ``joint``'s body), angular
-        velocity of that body), both in base-frame coordinates, linear in v."""
-        lin = v[0:3] + ca.cross(v[3:6], point)
-        ang = v[3:6]
-        for j in self._chain(joint):
-            a = self._axis(g, j)
-            _, p_j = g.joint_rel(j)
-            rate = v[self.kin._joints[j].iv]
-            lin = lin + ca.cross(a, point - p_j) * rate
-            ang = ang + a * rate
-        return lin, ang
-
     # ------------------------------------------------------------------ terms
     def terms(self, q0: SX, v0: SX) -> dict[str, SX]:
         """M, n, mass, com, inertia_com (see the module docstring) at (q0, v0)."""
         kin, nv = self.kin, self.kin.nv
-        g = kin._poses(SX.zeros(nv), q0)
+        vs = SX.sym("v", nv)  # for the partial velocities (the terms are linear in v)
+        vel = kin._velocities(SX.zeros(nv), vs, q0)
+        g = vel.poses
         R_b, _ = g.base()
         grav = ca.mtimes(R_b.T, SX(ca.DM(self._gravity)))
         w_b = v0[3:6]
@@ -91,7 +64,6 @@ class RigidBodyDynamics:
         for j in range(2, self._model.njoints):
             jt = kin._joints[j]
             qdot[jt.iq] = v0[jt.iv]
-        vs = SX.sym("v", nv)  # for the partial velocities (the terms are linear in v)
         M = SX(ca.DM(np.diag(self._armature)))
         n = SX.zeros(nv)
         mass, first = 0.0, SX.zeros(3)
@@ -100,7 +72,7 @@ class RigidBodyDynamics:
             R_i, p_i = g.joint_rel(i)
             r = p_i + ca.mtimes(R_i, SX(ca.DM(c)))
             Iw = ca.mtimes([R_i, SX(ca.DM(inertia)), R_i.T])
-            V, W = self._point_velocity(g, r, i, vs)
+            V, W = vel.point_velocity(i, r)
             Jv, Jw = ca.jacobian(V, vs), ca.jacobian(W, vs)
             V0, W0 = ca.mtimes(Jv, v0), ca.mtimes(Jw, v0)
             a = ca.jtimes(V0, q0, qdot) + ca.cross(w_b, V0)
@@ -121,11 +93,10 @@ class RigidBodyDynamics:
     def frame_jacobian_local(self, q0: SX, fid: int) -> SX:
         """LOCAL 6 x nv Jacobian of frame ``fid`` (``pinocchio.getFrameJacobian``, LOCAL)."""
         kin, nv = self.kin, self.kin.nv
-        g = kin._poses(SX.zeros(nv), q0)
-        jid = kin._frame(fid)[0]
-        R_f, p_f = g.frame_rel(fid)
         vs = SX.sym("v", nv)
-        lin, ang = self._point_velocity(g, p_f, jid, vs)
+        vel = kin._velocities(SX.zeros(nv), vs, q0)
+        R_f, p_f = vel.poses.frame_rel(fid)
+        lin, ang = vel.point_velocity(kin._frame(fid)[0], p_f)
         return ca.jacobian(ca.vertcat(ca.mtimes(R_f.T, lin), ca.mtimes(R_f.T, ang)), vs)
 
     def frame_rotation(self, q0: SX, fid: int) -> SX:
