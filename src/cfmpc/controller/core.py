@@ -178,12 +178,6 @@ class Controller:
         self._rechart.run_bound()
         self.solver.use_iterate_buffers()
 
-    def _recharted_guess(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """States x of the previous plan (concatenated) re-expressed around q
-        (:mod:`cfmpc.controller.guess`, compiled)."""
-        assert self._plan is not None
-        return self._rechart(x, self._plan[1], q)[0]
-
     def _update_delay(self, step_s: float) -> None:
         """Realtime mode: the expected delay of the next torque, the running mean of the step
         time (EMA, weight controller.delay_ema) rounded up to the simulation step and capped at two

@@ -29,17 +29,6 @@ SIDES = ("left", "right")
 _LOCAL = pin.ReferenceFrame.LOCAL
 
 
-def _inv3_sx(a: ca.SX) -> ca.SX:
-    """Inverse of a 3 x 3 SX matrix (adjugate / determinant)."""
-    adj = ca.SX(3, 3)
-    for i in range(3):
-        for j in range(3):
-            r0, r1 = [k for k in range(3) if k != j]
-            c0, c1 = [k for k in range(3) if k != i]
-            adj[i, j] = (-1) ** (i + j) * (a[r0, c0] * a[r1, c1] - a[r0, c1] * a[r1, c0])
-    return adj / (a[0, 0] * adj[0, 0] + a[0, 1] * adj[1, 0] + a[0, 2] * adj[2, 0])
-
-
 def _inv3(a: np.ndarray) -> np.ndarray:
     """Inverse of a 3 x 3 matrix (adjugate / determinant)."""
     (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = a.tolist()
@@ -58,7 +47,7 @@ class Linearization:
         self.robot = robot
         self._kin = kin
         self._cache_dir = cache_dir
-        self._compiled: CompiledFunction | None = None  # built by bind()
+        self._compiled: CompiledFunction | None = None  # built and bound by bind()
         self._model = robot.pin_model
         self._data = self._model.createData()
         self._ids = [robot.sole_frame_ids[s] for s in SIDES]
@@ -67,7 +56,6 @@ class Linearization:
         self._sol = np.empty_like(self._rhs)
         nq, nv = robot.nq, robot.nv
         self._sizes = (nq + nv * (self._rhs.shape[1] - 1) + nv + 12 * nv + 2, nq + 15)
-        self._bound: tuple | None = None
         self.jc: list[np.ndarray] = []
         self.sole_rot: list[np.ndarray] = []
         self._ws = robot.dynamics_data()  # for the occasional terms outside update()
@@ -96,13 +84,12 @@ class Linearization:
         self._rot_buf = [np.eye(3), np.eye(3)]
         srb = srb_out if srb_out is not None else np.zeros(self._sizes[1])
         self._compiled.bind([wb_out, srb, *self._jc_buf, *self._rot_buf])
-        self._bound = self._views(wb_out, srb_out)
 
     def update_bound(self, q0: np.ndarray, v0: np.ndarray) -> None:
         """The parameters of :meth:`update`, from the compiled rigid-body function, into the
         bound arrays (:meth:`bind`); ``jc`` and ``sole_rot`` are then this object's buffers
         (overwritten by the next call)."""
-        if self._bound is None or self._compiled is None:
+        if self._compiled is None:
             raise CfmpcError("Linearization.update_bound before bind")
         self._compiled.load_inputs((q0, v0))
         self._compiled.run_bound()
@@ -123,7 +110,7 @@ class Linearization:
         ones = ca.DM.ones(2)
         wb = ca.vertcat(q0, ca.vec(sol[:, :-1]), -sol[:, -1], ca.vec(jac[0]), ca.vec(jac[1]),
                         ones)
-        srb = ca.vertcat(q0, t["mass"], ca.vec(_inv3_sx(t["inertia_com"])), t["com"], ones)
+        srb = ca.vertcat(q0, t["mass"], ca.vec(ca.inv_minor(t["inertia_com"])), t["com"], ones)
         outs = [ca.densify(o) for o in
                 (wb, srb, *(ca.vec(j.T) for j in jac), *(ca.vec(R.T) for R in rot))]
         fn = ca.Function("cfmpc_linearization", [q0, v0], outs, ["q0", "v0"],
