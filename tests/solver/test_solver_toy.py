@@ -244,9 +244,11 @@ def test_set_iterate_is_sent_with_the_solve_and_read_back(toy, cache_dir):
         s.use_iterate_buffers()
         np.testing.assert_array_equal(s.get("x"), x_in)
         np.testing.assert_array_equal(s.get("u"), u)
+        s.set_iterate(x_in, u)  # pending, then spoilt in place: the bad value is not sent
         s.iterate_buffer("u")[0] = np.inf
         with pytest.raises(SolverError, match="iterate u needs"):
             s.use_iterate_buffers(x=False)
+        assert np.isfinite(s.get("u")).all()
         with pytest.raises(SolverError, match="no iterate buffer 'lam'"):
             s.iterate_buffer("lam")
 

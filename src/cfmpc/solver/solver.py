@@ -414,6 +414,7 @@ class Solver:
                 continue
             buf = self._next[name]
             if not np.isfinite(buf).all():
+                self._pending.pop(name, None)  # the buffer no longer holds a valid iterate
                 raise SolverError(f"problem '{self.problem.name}': iterate {name} needs "
                                   f"{buf.size} finite values (iterate buffer)")
             self._pending[name] = buf
