@@ -66,8 +66,6 @@ static int pair_len(const cfmpc_solver *s, int pair, int i)
     }
 }
 
-int cfmpc_set_w_diag(cfmpc_solver *s, const double *w, long n);
-
 /* Sets one field on every stage from a concatenated array.
  * Field w: the diagonal of W (cfmpc_set_w_diag).
  * Returns 0, or -1 (unknown field / bad pointer) / -2 (wrong length) / -5 (a full W with the
@@ -266,7 +264,6 @@ int cfmpc_flush(cfmpc_solver *s)
     return 0;
 }
 
-/* Copies one field of the current iterate (x, u, pi, sl, su, lam, t) out, concatenated. */
 /* Sends n fields at once (one crossing per tick): cfmpc_set of fields[k] with data[k] of
  * lens[k] entries, in order. Returns 0, or the first failure's code with its index in *bad. */
 int cfmpc_set_many(cfmpc_solver *s, int n, const int *fields, const double *const *data,
@@ -295,6 +292,7 @@ int cfmpc_results(cfmpc_solver *s, double *x, long nx, double *u, long nu, doubl
     return rc;
 }
 
+/* Copies one field of the current iterate (x, u, pi, sl, su, lam, t) out, concatenated. */
 int cfmpc_get(cfmpc_solver *s, int field, double *out, long n)
 {
     if (!s || !out) return -1;

@@ -168,6 +168,7 @@ ocp_nlp_memory *cfmpc_nlp_mem(cfmpc_solver *s);
 /* cfmpc_data.c */
 long cfmpc_field_len(const cfmpc_solver *s, int field);
 int cfmpc_set(cfmpc_solver *s, int field, const double *data, long n);
+int cfmpc_set_w_diag(cfmpc_solver *s, const double *w, long n);
 int cfmpc_get(cfmpc_solver *s, int field, double *out, long n);
 int cfmpc_flush(cfmpc_solver *s);
 

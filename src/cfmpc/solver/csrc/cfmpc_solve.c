@@ -277,11 +277,6 @@ static double iterate_cost(cfmpc_solver *s, const nlp_parts *n)
     double c = 0.0;
     for (int i = 0; i <= s->N; i++)
         c += *n->config->cost[i]->memory_get_fun_ptr(n->mem->cost[i]);
-#ifdef CFMPC_CHECK_COST
-    ocp_nlp_cost_compute(n->config, n->dims, s->in, s->out, n->opts, n->mem, n->work);
-    fprintf(stderr, "cfmpc cost check: %.17g %.17g rel %.3g\n", c, n->mem->cost_value,
-            fabs(c - n->mem->cost_value) / fmax(1e-300, fabs(n->mem->cost_value)));
-#endif
     return c;
 }
 
