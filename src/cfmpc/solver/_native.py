@@ -106,8 +106,6 @@ def _load() -> tuple[ctypes.CDLL, dict[str, MappingProxyType[str, int]]]:
     lib.cfmpc_set_many.argtypes = [vp, ctypes.c_int, vp, vp, vp, vp]
     lib.cfmpc_results.restype = ctypes.c_int
     lib.cfmpc_results.argtypes = [vp, vp, ctypes.c_long, vp, ctypes.c_long, vp, ctypes.c_int]
-    lib.cfmpc_set_w_diag.restype = ctypes.c_int
-    lib.cfmpc_set_w_diag.argtypes = [vp, vp, ctypes.c_long]
     lib.cfmpc_field_len.restype = ctypes.c_long
     lib.cfmpc_field_len.argtypes = [vp, ctypes.c_int]
     lib.cfmpc_solve.restype = ctypes.c_int
