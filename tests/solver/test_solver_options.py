@@ -23,6 +23,12 @@ from cfmpc.solver import SolverOptions
         ({"first_qp_warm_start": -1}, "first_qp_warm_start", "0, 1 or 2"),
         ({"qp_iter_max": 0}, "qp_iter_max", "1..10000"),
         ({"globalization": "merit_backtracking"}, "adaptive_lm", "fixed_step"),
+        ({"globalization": "merit_backtracking", "adaptive_lm": False, "qp_tol_strategy": "FIXED",
+          "projection": "acados", "mask_open_bounds": False}, "qp_warm_start_floor",
+         "fixed_step"),
+        ({"qp_warm_start_floor": 0.0}, "qp_warm_start_floor", r"\(0, 1\]"),
+        ({"qp_warm_start_floor_sqp": 2.0}, "qp_warm_start_floor_sqp", r"\(0, 1\]"),
+        ({"qp_warm_start_floor_sqp": float("nan")}, "qp_warm_start_floor_sqp", "finite"),
     ],
 )
 def test_bad_option_names_its_field(changes, field, text):
@@ -39,5 +45,6 @@ def test_good_options_and_replace():
         opts.replace(max_iters=2)
     assert SolverOptions.from_dict({"hpipm_mode": "SPEED"}).hpipm_mode == "SPEED"
     ok = SolverOptions(globalization="merit_backtracking", adaptive_lm=False,
-                       qp_tol_strategy="FIXED", projection="acados", mask_open_bounds=False)
+                       qp_tol_strategy="FIXED", projection="acados", mask_open_bounds=False,
+                       qp_warm_start_floor_sqp=0.1)
     assert not ok.driven

@@ -26,7 +26,7 @@ TIGHT = dict(
 )
 PLAIN = SolverOptions(  # acados' own SQP (not glue-driven)
     adaptive_lm=False, qp_tol_strategy="FIXED", regularization="NO_REGULARIZE",
-    mask_open_bounds=False, **TIGHT
+    mask_open_bounds=False, qp_warm_start_floor_sqp=0.1, **TIGHT
 )
 
 
@@ -48,13 +48,13 @@ def make(problem, options, cache_dir, params=PARAMS, x0=X0):
     [
         {},  # Appendix B defaults: adaptive LM + adaptive QP tol + PROJECT (driven)
         dict(adaptive_lm=False, qp_tol_strategy="FIXED", regularization="NO_REGULARIZE",
-             mask_open_bounds=False),
+             mask_open_bounds=False, qp_warm_start_floor_sqp=0.1),
         dict(adaptive_lm=False, qp_tol_strategy="FIXED", levenberg_marquardt=1e-3,
-             mask_open_bounds=False),
+             mask_open_bounds=False, qp_warm_start_floor_sqp=0.1),
         dict(adaptive_lm=False),  # adaptive QP tolerance only
         dict(qp_tol_strategy="FIXED"),  # adaptive LM only
         dict(adaptive_lm=False, qp_tol_strategy="FIXED", globalization="merit_backtracking",
-             projection="acados", mask_open_bounds=False),
+             projection="acados", mask_open_bounds=False, qp_warm_start_floor_sqp=0.1),
         dict(qp_warm_start=2, hpipm_mode="ROBUST"),
     ],
     ids=["defaults", "plain", "fixed_lm", "adaptive_qp_tol", "adaptive_lm", "merit", "robust"],

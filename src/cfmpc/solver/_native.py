@@ -16,7 +16,7 @@ from cfmpc.errors import SolverError
 
 __all__ = ["lib_dir", "glue", "tables", "ERRLEN", "FUN_KINDS"]
 
-_GLUE_ABI_VERSION = 5
+_GLUE_ABI_VERSION = 6
 _GLUE_NAME = "libcfmpc_acados.so"
 ERRLEN = 512
 #: Function kinds per model, in the glue's order (FUN_DYN .. FUN_BND).
@@ -34,7 +34,7 @@ _NEEDED = {
     "dbl_options": ("lm", "lm_mu0", "lm_mu_min", "lm_lam", "lm_obj_scalar", "reg_eps",
                     "qptol_red", "qptol_safety", "qptol_max", "tol_stat", "tol_eq", "tol_ineq",
                     "tol_comp", "qp_tol_stat", "qp_tol_eq", "qp_tol_ineq", "qp_tol_comp",
-                    "qp_mu0", "stand_in"),
+                    "qp_mu0", "stand_in", "qp_ws_floor", "qp_ws_floor_sqp"),
     "dims": ("nx", "nu", "np", "ny", "nbx", "nbu", "ng", "nh", "nsbx", "nsbu", "nsg", "nsh"),
     "fields": ("p", "yref", "W", "lbx", "ubx", "lbu", "ubu", "lg", "ug", "lh", "uh", "zl",
                "zu", "Zl", "Zu", "x", "u", "pi", "sl", "su", "lam", "t"),

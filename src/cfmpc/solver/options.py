@@ -30,7 +30,10 @@ from typing import Any, Literal
 
 from cfmpc.configlib import FieldValueError, Section, check_fields, nonnegative, positive, require
 
-__all__ = ["SolverOptions"]
+__all__ = ["HPIPM_WARM_START_FLOOR", "SolverOptions"]
+
+#: HPIPM v0.2.2's floor of the dual warm start's multipliers and slacks (fixed in its source).
+HPIPM_WARM_START_FLOOR = 0.1
 
 
 #: Options that must be > 0.
@@ -61,6 +64,13 @@ class SolverOptions(Section):
         open bounds masked and swing wrenches free, 2 needs 10.0 HPIPM iterations per tick, 1
         needs 12.6 (docs/results/speed/README.md).
     warm_start_first_qp: warm start also the first QP of a solve (from the previous solution).
+    qp_warm_start_floor: with the dual warm start (2), the first QP of a solve starts from the
+        previous multipliers and slacks raised to at least this (HPIPM v0.2.2: 0.1, fixed in
+        its source; the glue's own start, csrc/cfmpc_init_var.c, makes it an option).
+    qp_warm_start_floor_sqp: the same for the QPs after the first in a solve (SQP iterations
+        2, 3, ...), which start from the solution of a QP that differs little. On the walk,
+        1e-4 instead of 0.1 needs 7.3 HPIPM iterations per tick instead of 9.8
+        (docs/results/speed/README.md). Both floors other than 0.1 need the glue-driven SQP.
     levenberg_marquardt: fixed LM term (used when adaptive_lm is False), scaled by Ts per stage.
     adaptive_lm, adaptive_lm_mu0, adaptive_lm_mu_min, adaptive_lm_lam, adaptive_lm_obj_scalar:
         adaptive Levenberg-Marquardt (rule above).
@@ -111,6 +121,8 @@ class SolverOptions(Section):
     qp_warm_start: int = 2
     first_qp_warm_start: int = 2
     warm_start_first_qp: bool = True
+    qp_warm_start_floor: float = 0.1
+    qp_warm_start_floor_sqp: float = 1e-4
     levenberg_marquardt: float = 0.0
     adaptive_lm: bool = True
     adaptive_lm_mu0: float = 1e-3
@@ -157,17 +169,22 @@ class SolverOptions(Section):
         for name in ("qp_warm_start", "first_qp_warm_start"):
             require(getattr(self, name) in (0, 1, 2), name,
                     f"must be 0, 1 or 2, got {getattr(self, name)}")
+        for name in ("qp_warm_start_floor", "qp_warm_start_floor_sqp"):
+            v = getattr(self, name)
+            require(0.0 < v <= 1.0, name, f"must be in (0, 1], got {v}")
         require(1 <= self.qp_iter_max <= 10000, "qp_iter_max",
                 f"must be in 1..10000, got {self.qp_iter_max}")
         nonnegative(self.print_level, "print_level")
         if self.globalization != "fixed_step" and self.driven:
             which = ("adaptive_lm" if self.adaptive_lm else "mask_open_bounds"
                      if self.mask_open_bounds else "projection" if self.cfmpc_projection
-                     else "qp_tol_strategy")
+                     else "qp_tol_strategy" if self.qp_tol_strategy != "FIXED"
+                     else "qp_warm_start_floor")
             raise FieldValueError(
                 which, "runs in the glue-driven SQP, which takes full steps: it needs "
                 "globalization='fixed_step' (or projection='acados', qp_tol_strategy='FIXED', "
-                "adaptive_lm=false for merit_backtracking)"
+                "adaptive_lm=false, mask_open_bounds=false and both qp_warm_start_floor "
+                "options 0.1 for merit_backtracking)"
             )
 
     # ------------------------------------------------------------------ helpers
@@ -176,7 +193,9 @@ class SolverOptions(Section):
         """True when the glue drives the SQP iteration by iteration (an adaptive strategy, the
         bound masks or the glue's projection are on)."""
         return (self.adaptive_lm or self.qp_tol_strategy == "ADAPTIVE_CURRENT_RES_JOINT"
-                or self.mask_open_bounds or self.cfmpc_projection)
+                or self.mask_open_bounds or self.cfmpc_projection
+                or self.qp_warm_start_floor != HPIPM_WARM_START_FLOOR
+                or self.qp_warm_start_floor_sqp != HPIPM_WARM_START_FLOOR)
 
     @property
     def cfmpc_projection(self) -> bool:

@@ -52,6 +52,7 @@ STATUS_NAMES = {
     5: "READY",
     -3: "BOUNDS_INCONSISTENT",
     -4: "BND_FUN_FAILED",
+    -6: "INIT_VAR_BYPASSED",
 }
 _HPIPM = {"BALANCE": 0, "SPEED": 1, "ROBUST": 2, "SPEED_ABS": 3}
 #: Columns of SolveResult.iterations (the glue's per-iteration statistics).
@@ -265,6 +266,8 @@ class Solver:
             "qp_tol_comp": o.qp_tol_comp,
             "qp_mu0": o.qp_mu0,
             "stand_in": o.one_sided_margin,
+            "qp_ws_floor": o.qp_warm_start_floor,
+            "qp_ws_floor_sqp": o.qp_warm_start_floor_sqp,
         }
         iopt = np.zeros(len(tab["int_options"]), dtype=np.intc)
         dopt = np.zeros(len(tab["dbl_options"]))
@@ -541,6 +544,12 @@ class Solver:
         if status == -3:
             raise SolverError(f"problem '{self.problem.name}': a lower bound exceeds its upper "
                               "bound once the expressions' offsets are applied")
+        if status == -6:
+            raise SolverError(
+                f"problem '{self.problem.name}': solver.qp_warm_start_floor(_sqp) could not take "
+                "effect: HPIPM started its QP without the glue's d_ocp_qp_init_var (a libhpipm "
+                "loaded before cfmpc's glue with RTLD_GLOBAL resolves it); set both floors to "
+                "0.1, HPIPM's own value")
         sqp_iter, qp_iter, cost, r_stat, r_eq, r_ineq, r_comp = (st[i] for i in self._S_result)
         return SolveResult(
             status=status,

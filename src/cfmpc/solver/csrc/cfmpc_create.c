@@ -557,6 +557,8 @@ cfmpc_solver *cfmpc_solver_create(const char *lib_path, int N, const int *dims, 
         for (int i = 0; i < n1; i++) s->dim[j][i] = dims[DIM_COUNT * i + j];
     }
     if (DIM(s, nu, N) != 0) FAIL("terminal stage must have nu = 0");
+    if (!cfmpc_init_var_ready())
+        FAIL("HPIPM's d_ocp_qp_init_var not found in the loaded libhpipm.so (cfmpc_init_var.c)");
     s->Ts = malloc(sizeof(double) * (size_t)n1);
     s->fun = calloc((size_t)n1 * FUN_COUNT, sizeof *s->fun);
     s->bnd = calloc((size_t)n1, sizeof *s->bnd);

@@ -13,7 +13,7 @@
 #include "acados/utils/external_function_generic.h"
 #include "acados_c/ocp_nlp_interface.h"
 
-#define CFMPC_GLUE_ABI_VERSION 5
+#define CFMPC_GLUE_ABI_VERSION 6
 #define CFMPC_ERRLEN 512
 
 /* Integer options (Python: SolverOptions -> iopt). */
@@ -43,7 +43,9 @@
     X(tol_stat) X(tol_eq) X(tol_ineq) X(tol_comp)                                              \
     X(qp_tol_stat) X(qp_tol_eq) X(qp_tol_ineq) X(qp_tol_comp)                                  \
     X(qp_mu0)              /* HPIPM initial barrier parameter */                               \
-    X(stand_in)            /* distance of the finite stand-in of an infinite (masked) bound */
+    X(stand_in)            /* distance of the finite stand-in of an infinite (masked) bound */ \
+    X(qp_ws_floor)         /* dual warm start: lam, t raised to this, first QP of a solve */   \
+    X(qp_ws_floor_sqp)     /* the same for the later QPs of a solve */
 
 /* Per-stage dimensions, in the order of the dims array given to cfmpc_solver_create. */
 #define CFMPC_DIMS(X) X(nx) X(nu) X(np) X(ny) X(nbx) X(nbu) X(ng) X(nh) X(nsbx) X(nsbu) X(nsg) X(nsh)
@@ -171,6 +173,19 @@ int cfmpc_set(cfmpc_solver *s, int field, const double *data, long n);
 int cfmpc_set_w_diag(cfmpc_solver *s, const double *w, long n);
 int cfmpc_get(cfmpc_solver *s, int field, double *out, long n);
 int cfmpc_flush(cfmpc_solver *s);
+
+/* HPIPM v0.2.2's own floor of the dual warm start (x_ocp_qp_ipm.c, init_var: thr0) */
+#define HPIPM_WS_FLOOR 0.1
+/* cfmpc_solve's status when a QP with a dual warm start did not start through
+ * cfmpc_init_var.c (another libhpipm resolved d_ocp_qp_init_var), so a floor other than
+ * HPIPM's was not applied */
+#define CFMPC_INIT_VAR_BYPASSED (-6)
+
+/* cfmpc_init_var.c: HPIPM's QP start (d_ocp_qp_init_var) with the dual warm start's floor */
+double cfmpc_set_warm_start_floor(double floor); /* this thread; <= 0: HPIPM's 0.1; returns old */
+int cfmpc_init_var_ready(void);                  /* 1 if HPIPM's own function was found */
+long cfmpc_init_var_calls(void);                 /* calls that reached this library's one */
+void cfmpc_init_var_delegate(int on);            /* tests: warm start 2 by HPIPM's own code */
 
 /* cfmpc_solve.c */
 int cfmpc_solve(cfmpc_solver *s, double *stats);

@@ -359,7 +359,17 @@ static int solve_driven(cfmpc_solver *s, double *st)
         int ws = qp_warm_start_now(s, k);
         ocp_nlp_solver_opts_set(s->config, s->opts, "qp_warm_start", &ws);
         int qp_iter = 0, qp_iter_sum = 0;
+        const double floor = k == 0 ? d[DO_qp_ws_floor] : d[DO_qp_ws_floor_sqp];
+        cfmpc_set_warm_start_floor(floor);
+        const long init_calls = cfmpc_init_var_calls();
         int fb = driven_feedback(s, &parts, st, &qp_status, &qp_iter);
+        cfmpc_set_warm_start_floor(0.0);
+        if (ws == 2 && floor != HPIPM_WS_FLOOR && cfmpc_init_var_calls() == init_calls) {
+            /* HPIPM did not start through cfmpc_init_var.c: the floor had no effect */
+            status = CFMPC_INIT_VAR_BYPASSED;
+            k++;
+            break;
+        }
         qp_iter_sum += qp_iter;
         if (fb == ACADOS_QP_FAILURE && ws == 2) {
             /* the warm-start duals / slacks were no valid start (HPIPM min-step): the same QP
