@@ -8,7 +8,7 @@ import pytest
 from cfmpc.cli import main
 from cfmpc.config import load_config
 from cfmpc.errors import ConfigError
-from cfmpc.experiments.bench import RecordedStates, run_bench, variant_configs
+from cfmpc.experiments.bench import RecordedStates, format_report, run_bench, variant_configs
 from cfmpc.robot import load_robot
 
 
@@ -46,6 +46,9 @@ def test_report_has_the_distribution_split_and_speedup():
     expected = rep["variants"]["wb_only_same_n"]["median_ms"] / rep["variants"]["cascade"][
         "median_ms"]
     assert rep["speedup_vs_wb_only"] == pytest.approx(expected)
+    m = rep["machine"]
+    assert m["cpu"] and m["logical_cpus"] >= 1 and len(m["load_avg_after"]) == len(m["load_avg"])
+    assert m["cpu"] in format_report(rep)
     json.dumps(rep)  # serialisable as written by --json
 
 

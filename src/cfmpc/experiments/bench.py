@@ -14,13 +14,16 @@ references, writing the node data, x0 and warm start), the solver's ``acados_lin
 ``reg`` (acados' own times; reg includes the glue's projection), ``glue`` (C glue beyond
 acados' time_tot), ``python`` (the solver's Python beyond the glue call) and ``other`` (the
 controller after the solve); ``outside_acados`` is the tick minus acados' time_tot. The report
-also has each phase's QP dimensions and the HPIPM iterations per QP. The first tick of each
-variant (cold start) is excluded from the statistics.
+also has each phase's QP dimensions, the HPIPM iterations per QP and the machine (CPU model,
+logical CPUs, load averages before and after: ticks of different CPUs do not compare). The
+first tick of each variant (cold start) is excluded from the statistics.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import platform
 import statistics
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -34,7 +37,7 @@ from cfmpc.errors import ConfigError
 from cfmpc.progress import NO_PROGRESS, Progress
 
 __all__ = ["RecordedStates", "bench_variant", "stage_dims", "format_report", "load_states",
-           "record_states",
+           "machine_info", "record_states",
            "run_bench", "variant_configs", "write_json"]
 
 _SPLIT_KEYS = ("lin_terms", "refs_params", "acados_lin", "qp", "reg", "glue", "python", "other")
@@ -169,6 +172,26 @@ def bench_variant(robot: Any, cfg: Config, states: RecordedStates, repeats: int 
     return out
 
 
+def machine_info() -> dict[str, Any]:
+    """The CPU model (Linux: /proc/cpuinfo's model name; else platform.processor()), the
+    logical CPUs, the platform and the load averages (1, 5, 15 min) now."""
+    cpu = ""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        load = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        load = []
+    return {"cpu": cpu or platform.processor() or "unknown", "logical_cpus": os.cpu_count(),
+            "platform": platform.platform(), "load_avg": load}
+
+
 def run_bench(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1,
               variants: list[str] | None = None, progress: Progress = NO_PROGRESS
               ) -> dict[str, Any]:
@@ -181,11 +204,13 @@ def run_bench(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1,
     if unknown:
         raise ConfigError(f"bench: unknown variant(s) {unknown}; known: {list(cfgs)}")
     results = {}
+    machine = machine_info()
     for name in names:
         with progress.bar(name, total=repeats * len(states.t), unit="tick") as bar:
             results[name] = bench_variant(robot, cfgs[name], states, repeats, bar.callback())
+    machine["load_avg_after"] = machine_info()["load_avg"]
     out: dict[str, Any] = {"states": states.source, "ticks": int(len(states.t)),
-                           "repeats": repeats, "variants": results}
+                           "repeats": repeats, "variants": results, "machine": machine}
     if "cascade" in results:
         base = results["cascade"]["median_ms"]
         if "wb_only_same_n" in results:
@@ -197,9 +222,13 @@ def run_bench(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1,
 
 def format_report(report: dict[str, Any]) -> str:
     """A human-readable table of a :func:`run_bench` report."""
-    lines = [f"states: {report['states']} ({report['ticks']} ticks x {report['repeats']})",
-             f"{'variant':16s} {'N':>3s} {'T s':>5s} {'median':>8s} {'p95':>8s} {'p99':>8s} "
-             f"{'max':>8s}  split (median ms): " + " ".join(_SPLIT_KEYS)]
+    lines = [f"states: {report['states']} ({report['ticks']} ticks x {report['repeats']})"]
+    m = report.get("machine")
+    if m:
+        lines.append(f"machine: {m['cpu']}, {m['logical_cpus']} logical CPUs; load "
+                     f"{m['load_avg']} -> {m.get('load_avg_after', '?')}")
+    lines.append(f"{'variant':16s} {'N':>3s} {'T s':>5s} {'median':>8s} {'p95':>8s} "
+                 f"{'p99':>8s} {'max':>8s}  split (median ms): " + " ".join(_SPLIT_KEYS))
     for name, r in report["variants"].items():
         sp = " ".join(f"{r['split_median_ms'][k]:.3f}" for k in _SPLIT_KEYS)
         lines.append(f"{name:16s} {r['n']:3d} {r['horizon_s']:5.2f} {r['median_ms']:8.3f} "
