@@ -71,7 +71,8 @@ def test_walk_cli_end_to_end_with_stand_in(monkeypatch, tmp_path, capsys):
     monkeypatch.setitem(sys.modules, "cfmpc.controller", fake)
     out, js = tmp_path / "out", tmp_path / "summary.json"
     argv = ["walk", "--duration", "0.2", "--vx", "0.1", "--seed", "3", "--out", str(out),
-            "--set", "target.vy=0.05", "--set", "solver.hpipm_mode=SPEED_ABS"]
+            "--set", "target.vy=0.05", "--set", "solver.hpipm_mode=SPEED_ABS",
+            "--set", "solver.qp_warm_start_floor_sqp=0.1"]
     assert main(argv + ["--json", str(js), "--no-plots", "--viewer"]) == 0
     text = capsys.readouterr().out
     assert "outcome: completed" in text and str(out / "log.npz") in text and str(js) in text

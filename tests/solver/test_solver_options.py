@@ -29,6 +29,9 @@ from cfmpc.solver import SolverOptions
         ({"qp_warm_start_floor": 0.0}, "qp_warm_start_floor", r"\(0, 1\]"),
         ({"qp_warm_start_floor_sqp": 2.0}, "qp_warm_start_floor_sqp", r"\(0, 1\]"),
         ({"qp_warm_start_floor_sqp": float("nan")}, "qp_warm_start_floor_sqp", "finite"),
+        ({"hpipm_mode": "SPEED_ABS"}, "qp_warm_start_floor_sqp", "SPEED_ABS"),
+        ({"hpipm_mode": "SPEED_ABS", "qp_warm_start_floor_sqp": 0.1,
+          "qp_warm_start_floor": 0.01}, "qp_warm_start_floor", "SPEED_ABS"),
     ],
 )
 def test_bad_option_names_its_field(changes, field, text):

@@ -338,7 +338,8 @@ def test_full_weight_blocks(toy, cache_dir):
             s.solve()
 
 
-@pytest.mark.parametrize("kw", [{}, dict(hpipm_mode="SPEED_ABS", qp_warm_start=2)],
+@pytest.mark.parametrize("kw", [{}, dict(hpipm_mode="SPEED_ABS", qp_warm_start=2,
+                                         qp_warm_start_floor_sqp=0.1)],
                          ids=["defaults", "speed_abs"])
 def test_external_cost_form_equals_nls(toy, cache_dir, kw):
     """The external cost form (yref, w in the parameters, the Gauss-Newton Hessian from

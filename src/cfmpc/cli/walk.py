@@ -73,7 +73,7 @@ def add_walk(sub: argparse._SubParsersAction) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override any config key (dotted, e.g. solver.hpipm_mode=SPEED_ABS; TOML values); "
+        help="override any config key (dotted, e.g. solver.max_iter=2; TOML values); "
         "repeatable, after the flags above (which are its aliases)",
     )
     p.add_argument("--out", metavar="DIR", help="output directory (default: out/walk-<time>)")

@@ -70,7 +70,8 @@ class SolverOptions(Section):
     qp_warm_start_floor_sqp: the same for the QPs after the first in a solve (SQP iterations
         2, 3, ...), which start from the solution of a QP that differs little. On the walk,
         1e-4 instead of 0.1 needs 7.3 HPIPM iterations per tick instead of 9.8
-        (docs/results/speed/README.md). Both floors other than 0.1 need the glue-driven SQP.
+        (docs/results/speed/README.md). Both floors other than 0.1 need the glue-driven SQP;
+        with hpipm_mode SPEED_ABS both must be >= 0.1.
     levenberg_marquardt: fixed LM term (used when adaptive_lm is False), scaled by Ts per stage.
     adaptive_lm, adaptive_lm_mu0, adaptive_lm_mu_min, adaptive_lm_lam, adaptive_lm_obj_scalar:
         adaptive Levenberg-Marquardt (rule above).
@@ -172,6 +173,13 @@ class SolverOptions(Section):
         for name in ("qp_warm_start_floor", "qp_warm_start_floor_sqp"):
             v = getattr(self, name)
             require(0.0 < v <= 1.0, name, f"must be in (0, 1], got {v}")
+            # SPEED_ABS stops on the complementarity alone: a start with every lam t >= v^2
+            # below the QP tolerance ends the QP there, with the zero step (measured: the
+            # walk's QPs 2 and 3 took 0.1 and 0 iterations with 1e-4)
+            require(self.hpipm_mode != "SPEED_ABS" or v >= HPIPM_WARM_START_FLOOR, name,
+                    f"must be >= {HPIPM_WARM_START_FLOOR} with hpipm_mode = 'SPEED_ABS' (its "
+                    "absolute formulation stops on the complementarity alone, which a smaller "
+                    f"floor puts below the QP tolerance at the start), got {v}")
         require(1 <= self.qp_iter_max <= 10000, "qp_iter_max",
                 f"must be in 1..10000, got {self.qp_iter_max}")
         nonnegative(self.print_level, "print_level")
