@@ -1,4 +1,5 @@
-"""Session-wide compiled toys: one cache directory per test session, so each toy compiles once."""
+"""Session-wide fixtures: one cache directory per test session (each toy compiles once), the
+toy, and a short recorded heron walk."""
 
 from __future__ import annotations
 
@@ -14,3 +15,17 @@ def cache_dir(tmp_path_factory: pytest.TempPathFactory):
 @pytest.fixture(scope="session")
 def toy():
     return two_phase_toy()
+
+
+@pytest.fixture(scope="session")
+def heron_walk():
+    """(robot, log) of a 0.4 s default heron walk (configs/paper.toml): recorded states whose
+    QPs the walk tests replay."""
+    from cfmpc.config import load_config
+    from cfmpc.controller import Controller
+    from cfmpc.robot import load_robot
+    from cfmpc.sim.loop import simulate
+
+    robot = load_robot("heron")
+    cfg = load_config().replace_dotted({"sim.duration": 0.4})
+    return robot, simulate(robot, Controller(robot, cfg), cfg)

@@ -4,25 +4,13 @@ from the same iterate, both give every stage the same regularized Hessian."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from cfmpc.config import load_config
 from cfmpc.controller import Controller
-from cfmpc.robot import load_robot
 
 
-@pytest.fixture(scope="module")
-def walk():
-    from cfmpc.sim.loop import simulate
-
-    robot = load_robot("heron")
-    cfg = load_config().replace_dotted({"sim.duration": 0.3})
-    log = simulate(robot, Controller(robot, cfg), cfg)
-    return robot, log
-
-
-def test_cfmpc_projection_gives_acados_project_hessians(walk):
-    robot, log = walk
+def test_cfmpc_projection_gives_acados_project_hessians(heron_walk):
+    robot, log = heron_walk
     # the QP of one SQP iteration from the same iterate, without an LM term (which alone lifts
     # the spectrum above eps on many blocks)
     one = {"solver.max_iter": 1, "solver.adaptive_lm": False, "solver.levenberg_marquardt": 0.0}

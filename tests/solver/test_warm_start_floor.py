@@ -6,7 +6,6 @@ from __future__ import annotations
 import ctypes
 
 import numpy as np
-import pytest
 from toy_problems import PARAMS, X0
 
 from cfmpc.solver import Solver, SolverOptions
@@ -76,27 +75,14 @@ def test_a_smaller_floor_changes_the_path_not_the_solution(toy, cache_dir):
         np.testing.assert_allclose(ub, ua, atol=1e-6)
 
 
-@pytest.fixture(scope="module")
-def walk():
-    from cfmpc.config import load_config
-    from cfmpc.controller import Controller
-    from cfmpc.robot import load_robot
-    from cfmpc.sim.loop import simulate
-
-    robot = load_robot("heron")
-    cfg = load_config().replace_dotted({"sim.duration": 0.4})
-    log = simulate(robot, Controller(robot, cfg), cfg)
-    return robot, log
-
-
-def test_later_qps_of_a_tick_need_fewer_hpipm_iterations(walk):
+def test_later_qps_of_a_tick_need_fewer_hpipm_iterations(heron_walk):
     """On the walk, the tick's QPs 2 and 3 start from the QP before: the paper.toml floor
     (1e-4) needs fewer HPIPM iterations there than HPIPM's 0.1, and the first QP of a tick
     (floor 0.1 in both) about as many."""
     from cfmpc.config import load_config
     from cfmpc.controller import Controller
 
-    robot, log = walk
+    robot, log = heron_walk
     per = {}
     for floor in (0.1, 1e-4):
         cfg = load_config().replace_dotted({"solver.qp_warm_start_floor_sqp": floor})
