@@ -13,22 +13,14 @@ dual warm start's floor was chosen this way).
 from __future__ import annotations
 
 import argparse
-import tomllib
 
 import numpy as np
 
 from cfmpc.config import load_config
+from cfmpc.configlib import parse_overrides
 from cfmpc.controller import Controller
 from cfmpc.experiments.bench import record_states
 from cfmpc.robot import load_robot
-
-
-def _value(text: str):
-    """A TOML value (number, boolean, quoted string); a bare word is a string."""
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
 
 
 def main() -> None:
@@ -41,8 +33,8 @@ def main() -> None:
     base = load_config(args.config)
     robot = load_robot(base.sim.robot)
     states = record_states(robot, base, args.duration)  # always with the unchanged config
-    sets = dict(s.split("=", 1) for s in args.set)
-    cfg = base.replace_dotted({k: _value(v) for k, v in sets.items()}) if sets else base
+    sets = parse_overrides(args.set, where="--set")
+    cfg = base.replace_dotted(sets, where="--set") if sets else base
     ctl = Controller(robot, cfg)
     ctl.reset(float(states.t[0]), states.q[0], states.v[0])
     rows = []
