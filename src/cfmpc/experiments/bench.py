@@ -184,12 +184,16 @@ def machine_info() -> dict[str, Any]:
                     break
     except OSError:
         pass
-    try:
-        load = [round(x, 2) for x in os.getloadavg()]
-    except OSError:
-        load = []
     return {"cpu": cpu or platform.processor() or "unknown", "logical_cpus": os.cpu_count(),
-            "platform": platform.platform(), "load_avg": load}
+            "platform": platform.platform(), "load_avg": _load_avg()}
+
+
+def _load_avg() -> list[float]:
+    """The load averages (1, 5, 15 min), [] where the platform has none."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        return []
 
 
 def run_bench(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1,
@@ -208,7 +212,7 @@ def run_bench(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1,
     for name in names:
         with progress.bar(name, total=repeats * len(states.t), unit="tick") as bar:
             results[name] = bench_variant(robot, cfgs[name], states, repeats, bar.callback())
-    machine["load_avg_after"] = machine_info()["load_avg"]
+    machine["load_avg_after"] = _load_avg()
     out: dict[str, Any] = {"states": states.source, "ticks": int(len(states.t)),
                            "repeats": repeats, "variants": results, "machine": machine}
     if "cascade" in results:
