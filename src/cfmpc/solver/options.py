@@ -187,7 +187,9 @@ class SolverOptions(Section):
             which = ("adaptive_lm" if self.adaptive_lm else "mask_open_bounds"
                      if self.mask_open_bounds else "projection" if self.cfmpc_projection
                      else "qp_tol_strategy" if self.qp_tol_strategy != "FIXED"
-                     else "qp_warm_start_floor")
+                     else "qp_warm_start_floor"
+                     if self.qp_warm_start_floor != HPIPM_WARM_START_FLOOR
+                     else "qp_warm_start_floor_sqp")
             raise FieldValueError(
                 which, "runs in the glue-driven SQP, which takes full steps: it needs "
                 "globalization='fixed_step' (or projection='acados', qp_tol_strategy='FIXED', "
