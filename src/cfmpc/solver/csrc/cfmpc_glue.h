@@ -182,7 +182,7 @@ int cfmpc_flush(cfmpc_solver *s);
 #define CFMPC_INIT_VAR_BYPASSED (-6)
 
 /* cfmpc_init_var.c: HPIPM's QP start (d_ocp_qp_init_var) with the dual warm start's floor */
-double cfmpc_set_warm_start_floor(double floor); /* this thread; <= 0: HPIPM's 0.1; returns old */
+void cfmpc_set_warm_start_floor(double floor);   /* this thread; <= 0: HPIPM's 0.1 */
 int cfmpc_init_var_ready(void);                  /* 1 if HPIPM's own function was found */
 long cfmpc_init_var_calls(void);                 /* calls that reached this library's one */
 void cfmpc_init_var_delegate(int on);            /* tests: warm start 2 by HPIPM's own code */

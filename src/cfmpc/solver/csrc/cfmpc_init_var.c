@@ -68,11 +68,9 @@ void d_ocp_qp_init_var(struct d_ocp_qp *qp, struct d_ocp_qp_sol *qp_sol,
     }
 }
 
-double cfmpc_set_warm_start_floor(double floor)
+void cfmpc_set_warm_start_floor(double floor)
 {
-    const double old = ws_floor;
     ws_floor = floor > 0.0 ? floor : HPIPM_WS_FLOOR;
-    return old;
 }
 
 int cfmpc_init_var_ready(void) { return hpipm_init_var() != NULL; }
