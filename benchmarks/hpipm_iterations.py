@@ -7,7 +7,7 @@ so they compare warm-start and QP options on a drifting machine (docs/results/sp
 dual warm start's floor was chosen this way).
 
     python benchmarks/hpipm_iterations.py [--config fast] [--duration 2] \\
-        [--set solver.qp_warm_start_floor_sqp=0.1 ...]
+        [--base sim.robot=g1 ...] [--set solver.qp_warm_start_floor_sqp=0.1 ...]
 """
 
 from __future__ import annotations
@@ -27,10 +27,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="paper")
     ap.add_argument("--duration", type=float, default=2.0, help="recorded walk (s)")
+    ap.add_argument("--base", action="append", default=[], metavar="KEY=VALUE",
+                    help="config override of both the recording and the replay (repeatable)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override of the replaying controller (repeatable)")
     args = ap.parse_args()
-    base = load_config(args.config)
+    # through load_config, so that a changed sim.robot brings its robot.toml tuning
+    base = load_config(args.config, parse_overrides(args.base, where="--base"),
+                       overrides_source="--base")
     robot = load_robot(base.sim.robot)
     states = record_states(robot, base, args.duration)  # always with the unchanged config
     sets = parse_overrides(args.set, where="--set")
@@ -43,7 +47,7 @@ def main() -> None:
         rows.append(np.pad(it, (0, cfg.solver.max_iter - it.size), constant_values=np.nan))
     a = np.asarray(rows[5:])  # the first ticks start from the standing guess
     per_tick = np.nansum(a, axis=1)
-    print(f"{args.config} {' '.join(args.set)}: {len(a)} ticks")
+    print(f"{args.config} {' '.join(args.base + args.set)}: {len(a)} ticks")
     print("  per SQP iteration: mean", np.round(np.nanmean(a, axis=0), 2),
           "median", np.nanmedian(a, axis=0))
     print(f"  per tick: mean {per_tick.mean():.2f}, median {np.median(per_tick):.0f}, "
