@@ -84,6 +84,19 @@ def test_new_parameters_give_the_new_solution(toy, cache_dir):
         assert max_error(res, first) > 1e-3
 
 
+def test_x0_alone_is_sent_and_fixes_the_first_state(toy, cache_dir):
+    # set_x0 marks only the x0 field changed (the glue's stage-0 x boxes), not lbx / ubx
+    with make(toy, PLAIN, cache_dir) as s:
+        s.solve()
+        x0 = [0.3, -0.1, 0.05, 0.2]
+        s.data.set_x0(x0)
+        assert s.data.dirty == {"x0"}
+        res = s.solve()
+        assert res.status == 0
+        np.testing.assert_array_equal(res.x[0], x0)
+        assert max_error(res, ipopt(toy, x0=x0)) < 1e-6
+
+
 def test_rti_converges_to_the_same_solution(toy, cache_dir):
     ref = ipopt(toy)
     for kw in (dict(adaptive_lm=False, qp_tol_strategy="FIXED"), {}):

@@ -30,9 +30,10 @@ __all__ = ["FIELDS", "FLAT_FIELDS", "ProblemData"]
 FIELDS = ("p", "yref", "w", "lbu", "ubu", "lbx", "ubx", "lg", "ug", "lh", "uh",
           "zl", "zu", "Zl", "Zu")
 #: Fields of :meth:`ProblemData.flat` (the solver's data fields; W is sent as its diagonal
-#: ``w`` or as full blocks ``W``).
+#: ``w`` or as full blocks ``W``; ``x0``, stage 0's x boxes, alone: :meth:`ProblemData.set_x0`
+#: marks only it changed, so a tick sends x0 without the other stages' x boxes).
 FLAT_FIELDS = ("p", "yref", "w", "W", "lbu", "ubu", "lbx", "ubx", "lg", "ug", "lh", "uh",
-               "zl", "zu", "Zl", "Zu")
+               "zl", "zu", "Zl", "Zu", "x0")
 _KIND_OF_FIELD = {f: k for k, pair in KIND_FIELDS.items() for f in pair}
 _SLACK_FIELDS = ("zl", "zu", "Zl", "Zu")
 #: fields whose stage 0 differs from its model's layout (x fixed by x0: no x boxes there)
@@ -179,10 +180,12 @@ class ProblemData:
     def flat(self, field: str) -> np.ndarray:
         """The concatenated per-stage array of a solver field (module docstring); for the
         fields that have one, the buffer behind the phase arrays itself (do not resize); for
-        lbx / ubx one buffer per field, refilled by each call."""
+        lbx / ubx one buffer per field, refilled by each call; x0 the initial state itself."""
         groups = self.problem.group_names
         if field == "W":
             return self._flat_full_w()
+        if field == "x0":
+            return self.x0
         if field in self._flat:
             return self._flat[field]
         parts = [self.arrays[g][field] for g in groups]
@@ -256,7 +259,7 @@ class ProblemData:
             )
         self.x0[:] = arr
         self.x0_set = True
-        self.dirty.update(("lbx", "ubx"))
+        self.dirty.add("x0")
 
     def set_params(self, group: str | Mapping[str, Any], values: Any = None,
                    stages: Any = None) -> None:

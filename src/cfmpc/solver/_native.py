@@ -16,7 +16,7 @@ from cfmpc.errors import SolverError
 
 __all__ = ["lib_dir", "glue", "tables", "ERRLEN", "FUN_KINDS"]
 
-_GLUE_ABI_VERSION = 6
+_GLUE_ABI_VERSION = 7
 _GLUE_NAME = "libcfmpc_acados.so"
 ERRLEN = 512
 #: Function kinds per model, in the glue's order (FUN_DYN .. FUN_BND).
@@ -37,7 +37,7 @@ _NEEDED = {
                     "qp_mu0", "stand_in", "qp_ws_floor", "qp_ws_floor_sqp"),
     "dims": ("nx", "nu", "np", "ny", "nbx", "nbu", "ng", "nh", "nsbx", "nsbu", "nsg", "nsh"),
     "fields": ("p", "yref", "W", "lbx", "ubx", "lbu", "ubu", "lg", "ug", "lh", "uh", "zl",
-               "zu", "Zl", "Zu", "x", "u", "pi", "sl", "su", "lam", "t"),
+               "zu", "Zl", "Zu", "x0", "x", "u", "pi", "sl", "su", "lam", "t"),
     "stats": ("status", "sqp_iter", "qp_iter", "cost", "res_stat", "res_eq", "res_ineq",
               "res_comp", "time_tot", "time_lin", "time_qp", "time_qp_solver", "time_reg",
               "time_glue", "lm", "qp_tol", "qp_status", "rows"),

@@ -34,6 +34,7 @@ long cfmpc_field_len(const cfmpc_solver *s, int field)
             case F_lg: case F_ug: n += ng; break;
             case F_lh: case F_uh: n += nh; break;
             case F_zl: case F_zu: case F_Zl: case F_Zu: case F_sl: case F_su: n += ns; break;
+            case F_x0: n += i == 0 ? DIM(s, nbx, 0) : 0; break; /* stage 0: x boxes = all x */
             case F_x: n += nx; break;
             case F_u: n += nu; break;
             case F_pi: n += (i < s->N) ? DIM(s, nx, i + 1) : 0; break;
@@ -67,7 +68,8 @@ static int pair_len(const cfmpc_solver *s, int pair, int i)
 }
 
 /* Sets one field on every stage from a concatenated array.
- * Field w: the diagonal of W (cfmpc_set_w_diag).
+ * Field w: the diagonal of W (cfmpc_set_w_diag). Field x0: stage 0's x (its x-box bounds,
+ * both sides; the rest of lbx / ubx is kept).
  * Returns 0, or -1 (unknown field / bad pointer) / -2 (wrong length) / -5 (a full W with the
  * external cost form). */
 int cfmpc_set(cfmpc_solver *s, int field, const double *data, long n)
@@ -77,6 +79,12 @@ int cfmpc_set(cfmpc_solver *s, int field, const double *data, long n)
     if (want < 0 || field == F_sl || field == F_su || field == F_lam || field == F_t) return -1;
     if (n != want) return -2;
     if (field == F_w) return cfmpc_set_w_diag(s, data, n);
+    if (field == F_x0) {
+        memcpy(s->raw_lo[B_BX], data, sizeof(double) * (size_t)n);
+        memcpy(s->raw_up[B_BX], data, sizeof(double) * (size_t)n);
+        s->bounds_dirty[B_BX] = true;
+        return 0;
+    }
     bool upper;
     int pair = pair_of(field, &upper);
     if (pair >= 0) {

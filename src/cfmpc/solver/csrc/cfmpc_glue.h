@@ -13,7 +13,7 @@
 #include "acados/utils/external_function_generic.h"
 #include "acados_c/ocp_nlp_interface.h"
 
-#define CFMPC_GLUE_ABI_VERSION 6
+#define CFMPC_GLUE_ABI_VERSION 7
 #define CFMPC_ERRLEN 512
 
 /* Integer options (Python: SolverOptions -> iopt). */
@@ -57,7 +57,7 @@
 #define CFMPC_FIELDS(X)                                                                        \
     X(p) X(yref) X(W) X(w)                                                                     \
     X(lbx) X(ubx) X(lbu) X(ubu) X(lg) X(ug) X(lh) X(uh)                                        \
-    X(zl) X(zu) X(Zl) X(Zu)                                                                    \
+    X(zl) X(zu) X(Zl) X(Zu) X(x0)                                                              \
     X(x) X(u) X(pi) X(sl) X(su) X(lam) X(t)
 
 /* Statistics of one solve (cfmpc_solve's stats array). */
