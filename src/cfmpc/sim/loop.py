@@ -112,7 +112,11 @@ _BAD_WARNINGS = tuple(
     (int(getattr(mujoco.mjtWarning, name)), name[len("mjWARN_") :])
     for name in ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC", "mjWARN_BADCTRL")
 )
-_BAD_WARNING_IDS = np.array([idx for idx, _ in _BAD_WARNINGS])
+_BAD_IDS = sorted(idx for idx, _ in _BAD_WARNINGS)
+# consecutive in MuJoCo's enum: one slice of the counts reads them (checked every period)
+_BAD_WARNING_IDS = (slice(_BAD_IDS[0], _BAD_IDS[-1] + 1)
+                    if _BAD_IDS == list(range(_BAD_IDS[0], _BAD_IDS[-1] + 1))
+                    else np.array(_BAD_IDS))
 
 
 def versions() -> dict[str, str]:
@@ -231,21 +235,31 @@ def foot_contact_forces(
     if ncon == 0:
         return out
     ground = (floor,) if isinstance(floor, int | np.integer) else tuple(floor)
-    g1, g2, frame = data.contact.geom1, data.contact.geom2, data.contact.frame
-    f6 = np.zeros(6)
-    for i in range(ncon):
-        a, b = int(g1[i]), int(g2[i])
+    contact = data.contact
+    foot_of = {int(g): j for j, g in enumerate(feet)}
+    rows, signs, foot = [], [], []
+    for i, (a, b) in enumerate(zip(contact.geom1.tolist(), contact.geom2.tolist(),
+                                   strict=True)):
         if a in ground:
             other, sign = b, 1.0  # the normal points from geom1 (floor) to geom2 (foot)
         elif b in ground:
             other, sign = a, -1.0
         else:
             continue
-        for j, g in enumerate(feet):
-            if other == g:
-                mujoco.mj_contactForce(model, data, i, f6)
-                out[j] += sign * (frame[i].reshape(3, 3).T @ f6[:3])
-                break
+        j = foot_of.get(other)
+        if j is not None:
+            rows.append(i)
+            signs.append(sign)
+            foot.append(j)
+    if not rows:
+        return out
+    f6 = np.empty((len(rows), 6))
+    for k, i in enumerate(rows):
+        mujoco.mj_contactForce(model, data, i, f6[k])
+    # each contact's force in the world: R^T f (the frame's rows are the contact axes)
+    frames = contact.frame[rows].reshape(-1, 3, 3)
+    world = np.matmul(frames.transpose(0, 2, 1), f6[:, :3, None])[:, :, 0]
+    np.add.at(out, foot, world * np.asarray(signs)[:, None])  # in contact order, as a loop
     return out
 
 
