@@ -44,7 +44,7 @@ def _state(x: ArrayLike, func: str, name: str) -> NDArray[np.float64]:
     a = np.asarray(x, dtype=np.float64)
     if a.ndim == 0:
         raise StateError(f"{func}: {name}: expected an array, got a scalar")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise StateError(f"{func}: {name}: contains NaN or inf")
     return a
 

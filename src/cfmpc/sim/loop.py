@@ -473,7 +473,7 @@ class Simulation:
 
     def _check_state(self, d: mujoco.MjData) -> None:
         self._check_warnings(d)
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             raise _Stop("error", f"non-finite state (NaN/inf) at t = {self.step * self.dt:.3f} s")
 
     def _fall_reason(self, d: mujoco.MjData) -> str | None:
@@ -505,7 +505,7 @@ class Simulation:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (nj,):
             raise _Stop("error", f"controller returned tau of shape {tau.shape}, expected ({nj},)")
-        if not np.all(np.isfinite(tau)):
+        if not np.isfinite(tau).all():
             raise _Stop(
                 "error", f"controller returned non-finite tau at t = {self.step * self.dt:.3f} s"
             )
