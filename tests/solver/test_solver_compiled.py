@@ -93,3 +93,28 @@ def test_bound_outputs_read_the_input_buffers_in_place(tmp_path):
     b_buf[0] = 3.0
     cf.run_bound()
     np.testing.assert_array_equal(y1, cf(a, np.array([3.0, -1.0, 0.5]))[0])
+
+
+def test_a_function_that_calls_a_mapped_one(tmp_path):
+    # an MX function calling others (a map over columns) needs casadi's sz_arg / sz_res
+    # pointer slots, more than its own inputs / outputs: bound and fresh calls both
+    x, y = ca.SX.sym("x", 3), ca.SX.sym("y", 3)
+    col = ca.Function("cfmpc_test_col", [x, y], [ca.sin(x) * y + ca.dot(x, y)])
+    a, b = ca.MX.sym("a", 3), ca.MX.sym("b", 12)
+    cols = ca.reshape(b, 3, 4)  # column k: row k of the (4, 3) C-order input
+    f = ca.Function("cfmpc_test_mapped", [a, b],
+                    [ca.vec(col.map(4)(a, cols)), ca.vertcat(ca.sumsqr(b), a)])
+    assert f.sz_arg() > f.n_in() and f.sz_res() > f.n_out()
+    cf = CompiledFunction(f, [(3,), (4, 3)], [(12,), (4,)], tmp_path)
+    rng = np.random.default_rng(1)
+    av, bv = rng.normal(size=3), rng.normal(size=(4, 3))  # C order: row k is column k of b
+    ref = [np.asarray(o).ravel() for o in f(av, bv.ravel())]
+    got = cf(av, bv)
+    np.testing.assert_allclose(got[0], ref[0], rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(got[1], ref[1], rtol=1e-14, atol=1e-14)
+    outs = [np.zeros(12), np.zeros(4)]
+    cf.bind(outs)
+    cf.load_inputs((av, bv))
+    cf.run_bound()
+    np.testing.assert_array_equal(outs[0], got[0])
+    np.testing.assert_array_equal(outs[1], got[1])

@@ -79,8 +79,11 @@ class CompiledFunction:
         # inputs are copied into buffers whose addresses the argument array holds; outputs
         # are views of one fresh buffer per call
         self._in = [np.empty(s) for s in self.in_shapes]
-        self._arg = (ctypes.c_void_p * max(1, f.n_in()))(*[b.ctypes.data for b in self._in])
-        self._res = (ctypes.c_void_p * max(1, f.n_out()))()
+        # casadi's calling convention: arg / res hold sz_arg / sz_res pointers (more than the
+        # inputs / outputs when the function calls others, e.g. a mapped one), the rest scratch
+        self._n_arg, self._n_res = max(1, f.n_in(), f.sz_arg()), max(1, f.n_out(), f.sz_res())
+        self._arg = (ctypes.c_void_p * self._n_arg)(*[b.ctypes.data for b in self._in])
+        self._res = (ctypes.c_void_p * self._n_res)()
         sizes = [math.prod(s) for s in self.out_shapes]
         self._out_offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int).tolist()
         self._out_size = self._out_offsets[-1]
@@ -103,7 +106,7 @@ class CompiledFunction:
         :meth:`run_bound` writes (this object keeps them alive)."""
         self._check_outputs(outputs)
         self._bound = list(outputs)
-        res = (ctypes.c_void_p * max(1, len(outputs)))(*[o.ctypes.data for o in outputs])
+        res = (ctypes.c_void_p * self._n_res)(*[o.ctypes.data for o in outputs])
         self._bound_res = res
         self._bound_ptrs = (ctypes.addressof(self._arg), ctypes.addressof(res),
                             self._iw.ctypes.data, self._w.ctypes.data)
