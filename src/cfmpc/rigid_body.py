@@ -31,7 +31,7 @@ from casadi import SX
 
 from cfmpc.kinematics import SymbolicKinematics
 
-__all__ = ["RigidBodyDynamics", "cholesky_solve"]
+__all__ = ["RigidBodyDynamics", "cholesky_factor", "cholesky_solve", "column_solve_function"]
 
 
 class RigidBodyDynamics:
@@ -104,10 +104,9 @@ class RigidBodyDynamics:
         return self.kin._poses(SX.zeros(self.kin.nv), q0).frame_rotation(fid)
 
 
-def cholesky_solve(M: SX, rhs: SX) -> SX:
-    """M^-1 rhs for a symmetric positive definite SX matrix M: a dense Cholesky M = L L^T by
-    columns, then the two triangular solves for all columns of rhs at once (matrix
-    operations, so structural zeros of M stay out of the expressions)."""
+def cholesky_factor(M: SX) -> SX:
+    """The lower Cholesky factor L (M = L L^T) of a symmetric positive definite SX matrix M,
+    by columns (matrix operations, so structural zeros of M stay out of the expressions)."""
     n = M.shape[0]
     L = SX(n, n)
     for j in range(n):
@@ -116,6 +115,12 @@ def cholesky_solve(M: SX, rhs: SX) -> SX:
         L[j, j] = d
         if j + 1 < n:
             L[j + 1:, j] = (M[j + 1:, j] - ca.mtimes(L[j + 1:, :j], row.T)) / d
+    return L
+
+
+def _triangular_solves(L: SX, rhs: SX) -> SX:
+    """L^-T L^-1 rhs for a lower triangular L (forward, then back substitution)."""
+    n = L.shape[0]
     y = SX(n, rhs.shape[1])
     for i in range(n):
         y[i, :] = (rhs[i, :] - ca.mtimes(L[i, :i], y[:i, :])) / L[i, i]
@@ -123,3 +128,23 @@ def cholesky_solve(M: SX, rhs: SX) -> SX:
     for i in reversed(range(n)):
         x[i, :] = (y[i, :] - ca.mtimes(L[i + 1:, i].T, x[i + 1:, :])) / L[i, i]
     return x
+
+
+def cholesky_solve(M: SX, rhs: SX) -> SX:
+    """M^-1 rhs for a symmetric positive definite SX matrix M: a dense Cholesky M = L L^T by
+    columns, then the two triangular solves for all columns of rhs at once (matrix
+    operations, so structural zeros of M stay out of the expressions)."""
+    return _triangular_solves(cholesky_factor(M), rhs)
+
+
+def column_solve_function(L_pattern: ca.Sparsity, name: str = "cfmpc_column_solve"
+                          ) -> ca.Function:
+    """(L, b) -> L^-T L^-1 b for ONE column b, L lower triangular of nonzero pattern
+    ``L_pattern`` (its structural zeros stay out): mapped over the columns of a right-hand
+    side (``Function.map``), its generated code is one loop over the columns instead of the
+    solves of every column written out (code size, not arithmetic, is what a compiled
+    function called once per control tick costs: docs/results/speed)."""
+    n = L_pattern.size1()
+    L, b = SX.sym("L", L_pattern), SX.sym("b", n)
+    return ca.Function(name, [L, b], [_triangular_solves(L, b)], ["L", "b"], ["x"],
+                       {"cse": True})

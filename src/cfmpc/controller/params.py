@@ -19,7 +19,7 @@ import pinocchio as pin
 
 from cfmpc.errors import CfmpcError
 from cfmpc.kinematics import SymbolicKinematics
-from cfmpc.rigid_body import RigidBodyDynamics, cholesky_solve
+from cfmpc.rigid_body import RigidBodyDynamics, cholesky_factor, column_solve_function
 from cfmpc.robot import Robot
 from cfmpc.solver.compiled import CompiledFunction
 
@@ -96,7 +96,12 @@ class Linearization:
         self.jc, self.sole_rot = self._jc_buf, self._rot_buf
 
     def _build(self) -> CompiledFunction:
-        """The compiled (q0, v0) -> (wb p, srb p, J_l, J_r, R_l, R_r) of update_bound."""
+        """The compiled (q0, v0) -> (wb p, srb p, J_l, J_r, R_l, R_r) of update_bound.
+
+        The rigid-body terms and the Cholesky factor of M are one SX function; the solves
+        M^-1 [B, J_l^T, J_r^T, n + D v0] are one column's solve mapped over the columns, so
+        the generated code loops over them instead of spelling each out (half the function's
+        code, which is what it costs once per tick: docs/results/speed)."""
         r = self.robot
         kin = self._kin if self._kin is not None else SymbolicKinematics.from_robot(r)
         rb = RigidBodyDynamics(kin)
@@ -104,17 +109,22 @@ class Linearization:
         t = rb.terms(q0, v0)
         jac = [rb.frame_jacobian_local(q0, fid) for fid in self._ids]
         rot = [rb.frame_rotation(q0, fid) for fid in self._ids]
-        rhs = ca.horzcat(ca.DM(r.B), jac[0].T, jac[1].T,
-                         t["n"] + ca.DM(r.damping) * v0)
-        sol = cholesky_solve(t["M"], rhs)
+        rhs = ca.densify(ca.horzcat(ca.DM(r.B), jac[0].T, jac[1].T,
+                                    t["n"] + ca.DM(r.damping) * v0))
+        L = cholesky_factor(t["M"])
         ones = ca.DM.ones(2)
-        wb = ca.vertcat(q0, ca.vec(sol[:, :-1]), -sol[:, -1], ca.vec(jac[0]), ca.vec(jac[1]),
-                        ones)
         srb = ca.vertcat(q0, t["mass"], ca.vec(ca.inv_minor(t["inertia_com"])), t["com"], ones)
-        outs = [ca.densify(o) for o in
-                (wb, srb, *(ca.vec(j.T) for j in jac), *(ca.vec(R.T) for R in rot))]
-        fn = ca.Function("cfmpc_linearization", [q0, v0], outs, ["q0", "v0"],
-                         ["wb", "srb", "jl", "jr", "rl", "rr"], {"cse": True})
+        pieces = [L, rhs, ca.densify(ca.vertcat(ca.vec(jac[0]), ca.vec(jac[1]))),
+                  *(ca.densify(o) for o in (srb, *(ca.vec(j.T) for j in jac),
+                                            *(ca.vec(R.T) for R in rot)))]
+        terms = ca.Function("cfmpc_linearization_terms", [q0, v0], pieces, {"cse": True})
+        solve = column_solve_function(L.sparsity(), "cfmpc_linearization_solve")
+        mq, mv = ca.MX.sym("q0", r.nq), ca.MX.sym("v0", r.nv)
+        m_L, m_rhs, m_jac, *rest = terms(mq, mv)
+        sol = solve.map(rhs.shape[1])(m_L, m_rhs)  # (nv, columns): one loop in C
+        wb = ca.vertcat(mq, ca.vec(sol[:, :-1]), -sol[:, -1], m_jac, ca.DM.ones(2))
+        fn = ca.Function("cfmpc_linearization", [mq, mv], [wb, *rest], ["q0", "v0"],
+                         ["wb", "srb", "jl", "jr", "rl", "rr"])
         shapes = [(self._sizes[0],), (self._sizes[1],), (6, r.nv), (6, r.nv), (3, 3), (3, 3)]
         return CompiledFunction(fn, [(r.nq,), (r.nv,)], shapes, self._cache_dir)
 
