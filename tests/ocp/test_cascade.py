@@ -186,23 +186,22 @@ def test_default_walk_meets_the_issue_4_acceptance(tmp_path):
     assert s["fallbacks"] == 0
 
 
-def test_external_cost_returns_the_residual_jacobian(setup):
-    # the external cost form's y_fun_jac returns f, its gradient and J = dy/d[u;x] (the glue
-    # forms J^T diag(w) J from J; test_solver_toy compares the QP Hessians with the nls form)
+def test_external_cost_hessian_is_the_lower_triangle_of_gauss_newton(setup):
+    # the external cost form's y_fun_jac returns J^T diag(w) J's lower triangle only (HPIPM and
+    # the projections read that); mirrored it is the Gauss-Newton Hessian of the nls form's J
     robot, _, _, models, _ = setup
     rng = np.random.default_rng(5)
     for m in (models.wb, models.transition, models.srb):
         ext = m.functions(cost_form="external")["y_fun_jac"]
         nls = m.functions(cost_form="nls")["y_fun_jac"]
         ny = m.y_layout.size
-        assert ext.name_out(2) == "jac_ux" and ext.size_out(2) == (ny, m.nu + m.nx)
+        assert ext.sparsity_out(2).is_tril(), m.name
         x, u = rng.normal(size=m.nx) * 0.1, rng.normal(size=m.nu)
         p = rng.normal(size=m.np) * 0.1
         yref, w = rng.normal(size=ny), rng.uniform(0.5, 2.0, ny)
-        f, grad, jac = (np.asarray(ca.densify(o)) for o in
-                        ext(x, u, ca.DM(0, 1), np.concatenate([p, yref, w]))[:3])
-        y, jac_t = (np.asarray(ca.densify(o)) for o in nls(x, u, ca.DM(0, 1), p)[:2])
-        np.testing.assert_array_equal(jac, jac_t.T)
-        r = y.ravel() - yref
-        np.testing.assert_allclose(f.ravel(), [0.5 * np.sum(w * r * r)], rtol=1e-12)
-        np.testing.assert_allclose(grad.ravel(), jac_t @ (w * r), rtol=1e-10, atol=1e-12)
+        h = np.asarray(ca.densify(ext(x, u, ca.DM(0, 1), np.concatenate([p, yref, w]))[2]))
+        jac_t = np.asarray(ca.densify(nls(x, u, ca.DM(0, 1), p)[1]))  # (nu + nx, ny)
+        gn = jac_t @ np.diag(w) @ jac_t.T
+        np.testing.assert_array_equal(np.triu(h, 1), 0.0)
+        full = np.tril(h) + np.tril(h, -1).T
+        np.testing.assert_allclose(full, gn, rtol=1e-10, atol=1e-10 * max(1.0, np.abs(gn).max()))

@@ -543,12 +543,11 @@ class StageModel:
         Hessian as "nls", the Hessian J^T diag(w) J built with J's sparsity): every function
         but bnd_fun takes pe = [p; yref; w] (np + 2 ny) in place of p, and the y_* slots hold
         y_fun (x,u,z,pe)->f = 0.5 sum w (y - yref)^2 and y_fun_jac (x,u,z,pe)->(f,
-        df/d[u;x], J = dy/d[u;x], d2f/dz2, d2f/dz d[u;x]), acados' ext_cost_fun and
-        ext_cost_fun_jac_hess: the glue forms the Hessian's lower triangle, sum_k w_k J_k^T
-        J_k, from J's nonzeros (csrc/cfmpc_create.c, gn_cost_evaluate). HPIPM and both
-        projections read the lower triangle of the QP's Hessian blocks (acados' PROJECT
-        mirrors it first); generated as SX, the product was half of the WB cost function's
-        code.
+        df/d[u;x], J^T diag(w) J, d2f/dz2, d2f/dz d[u;x]), acados' ext_cost_fun and
+        ext_cost_fun_jac_hess. The Hessian output is its lower triangle only (acados zeroes
+        the rest): HPIPM and both projections read the lower triangle of the QP's Hessian
+        blocks (acados' PROJECT mirrors it first), and the upper one was ~30 % of the WB
+        cost function's code.
         """
         if cost_form not in ("nls", "external"):
             raise ProblemError(f"model '{self.name}': cost_form must be 'nls' or 'external', "
@@ -606,14 +605,17 @@ class StageModel:
             r = y - yref
             f = 0.5 * ca.sum1(w * r * r) if ny else ca.SX(1, 1)
             grad = ca.mtimes(jac.T, w * r) if ny else ca.SX(ux.numel(), 1)
-            jac_out = jac if ny else ca.SX(0, ux.numel())  # the glue forms J^T diag(w) J
+            # J^T diag(w) J, with the sparsity of J (rows scaled, then one sparse product);
+            # its lower triangle (the docstring)
+            hess = (ca.tril(ca.mtimes(jac.T, ca.mtimes(ca.diag(w), jac))) if ny
+                    else ca.SX(ux.numel(), ux.numel()))
             make("y_fun", [x, u, z, pe], ["x", "u", "z", "p"], [f], ["f"])
             make(
                 "y_fun_jac",
                 [x, u, z, pe],
                 ["x", "u", "z", "p"],
-                [f, grad, jac_out, ca.SX(0, 0), ca.SX(0, ux.numel())],
-                ["f", "grad_ux", "jac_ux", "hess_z", "hess_z_ux"],
+                [f, grad, hess, ca.SX(0, 0), ca.SX(0, ux.numel())],
+                ["f", "grad_ux", "hess_ux", "hess_z", "hess_z_ux"],
             )
         if self.blocks_of("nonlinear"):
             h = self.kind_expr("nonlinear")

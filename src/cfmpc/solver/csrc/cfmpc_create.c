@@ -81,114 +81,6 @@ static int find_casadi(cfmpc_solver *s, const char *name, const char *suffix, in
 
 /* Loads one generated casadi function (symbol `name`, wrapper `name`_cfmpc) for a stage and
  * checks its signature: inputs (x, u[, z], p), outputs rows/cols as expected. */
-/* The external cost's ext_cost_fun_jac_hess: the generated function returns (f, grad, J,
- * hess_z, hess_z_ux) with J = dy/d[u;x] (ny x (nu + nx), sparse), and this wrapper forms the
- * Gauss-Newton Hessian's lower triangle sum_k w_k J_k^T J_k from J's nonzeros, w the stage's
- * weights (the parameters after p and yref), by a loop over the entry pairs of each row of J.
- * Generated as SX, that product was half of the WB cost function's code, which a tick fetches
- * once per linearisation (docs/results/speed). HPIPM and both projections read the lower
- * triangle; acados adds the whole matrix into the QP's, so the rest is zero. */
-typedef struct {
-    external_function_param_casadi f; /* first: acados calls f.evaluate with this pointer */
-    int nux, ny, np_model;           /* np_model: the model's p before yref and w */
-    int n_pairs, n_pos;
-    int *pair;   /* 4 per pair: row k, nonzero a, nonzero b (indices into J), position */
-    int *pos_rc; /* 2 per position: row, column of the Hessian's lower entry */
-    double *acc; /* n_pos accumulators */
-} cfmpc_gn_cost;
-
-static void gn_cost_evaluate(void *self, ext_fun_arg_t *type_in, void **in,
-                             ext_fun_arg_t *type_out, void **out)
-{
-    cfmpc_gn_cost *g = self;
-    ext_fun_arg_t t[5];
-    for (int k = 0; k < 5; k++) t[k] = type_out[k];
-    t[2] = IGNORE_ARGUMENT; /* J stays in the function's result buffer */
-    external_function_param_casadi_wrapper(self, type_in, in, t, out);
-    if (type_out[2] != BLASFEO_DMAT) return; /* the only Hessian output acados asks for */
-    struct blasfeo_dmat *H = out[2];
-    const double *J = g->f.res[2];
-    const double *w = (const double *)g->f.args[g->f.in_num - 1] + g->np_model + g->ny;
-    double *acc = g->acc;
-    memset(acc, 0, sizeof(double) * (size_t)g->n_pos);
-    const int *pr = g->pair;
-    for (int q = 0; q < g->n_pairs; q++, pr += 4) acc[pr[3]] += w[pr[0]] * J[pr[1]] * J[pr[2]];
-    blasfeo_dgese(g->nux, g->nux, 0.0, H, 0, 0);
-    for (int q = 0; q < g->n_pos; q++)
-        blasfeo_dgein1(acc[q], H, g->pos_rc[2 * q], g->pos_rc[2 * q + 1]);
-}
-
-/* A cfmpc_gn_cost for J of casadi sparsity sp (ny x nux): its pair and position tables, in
- * one allocation with the struct (freed by the caller's free). NULL when out of memory. */
-static cfmpc_gn_cost *gn_cost_new(const int *sp, int np_model)
-{
-    const int ny = sp[0], nux = sp[1];
-    const bool dense = ny > 0 && nux > 0 && sp[2] == 1; /* casadi's compact dense pattern */
-    const int nnz = dense ? ny * nux : sp[2 + nux];
-    /* J's nonzeros by row (CSR of the column-compressed pattern), columns ascending */
-    int *start = calloc((size_t)ny + 1, sizeof(int));
-    int *col = malloc(sizeof(int) * (size_t)(nnz + 1));
-    int *nzi = malloc(sizeof(int) * (size_t)(nnz + 1));
-    int *fill = calloc((size_t)ny + 1, sizeof(int));
-    int *pos_of = malloc(sizeof(int) * (size_t)(nux * nux + 1));
-    if (!start || !col || !nzi || !fill || !pos_of) goto fail;
-    for (int j = 0; j < nux; j++) {
-        int lo = dense ? j * ny : sp[2 + j], hi = dense ? (j + 1) * ny : sp[3 + j];
-        for (int idx = lo; idx < hi; idx++) start[(dense ? idx - lo : sp[3 + nux + idx]) + 1]++;
-    }
-    for (int k = 0; k < ny; k++) start[k + 1] += start[k];
-    for (int j = 0; j < nux; j++) {
-        int lo = dense ? j * ny : sp[2 + j], hi = dense ? (j + 1) * ny : sp[3 + j];
-        for (int idx = lo; idx < hi; idx++) {
-            int k = dense ? idx - lo : sp[3 + nux + idx], e = start[k] + fill[k]++;
-            col[e] = j;
-            nzi[e] = idx;
-        }
-    }
-    int n_pairs = 0, n_pos = 0;
-    for (int k = 0; k < ny; k++) {
-        int m = start[k + 1] - start[k];
-        n_pairs += m * (m + 1) / 2;
-    }
-    for (int i = 0; i < nux * nux; i++) pos_of[i] = -1;
-    size_t bytes = sizeof(cfmpc_gn_cost) + sizeof(int) * (size_t)(4 * n_pairs + 2 * nux * nux) +
-                   sizeof(double) * (size_t)(nux * nux + 1);
-    cfmpc_gn_cost *g = calloc(1, bytes);
-    if (!g) goto fail;
-    g->acc = (double *)(g + 1);
-    g->pair = (int *)(g->acc + nux * nux + 1);
-    g->pos_rc = g->pair + 4 * n_pairs;
-    int *pr = g->pair;
-    for (int k = 0; k < ny; k++) {
-        for (int a = start[k]; a < start[k + 1]; a++) {
-            for (int b = a; b < start[k + 1]; b++) { /* col[b] >= col[a]: the lower entry */
-                int key = col[b] * nux + col[a];
-                if (pos_of[key] < 0) {
-                    pos_of[key] = n_pos;
-                    g->pos_rc[2 * n_pos] = col[b];
-                    g->pos_rc[2 * n_pos + 1] = col[a];
-                    n_pos++;
-                }
-                pr[0] = k;
-                pr[1] = nzi[a];
-                pr[2] = nzi[b];
-                pr[3] = pos_of[key];
-                pr += 4;
-            }
-        }
-    }
-    g->nux = nux;
-    g->ny = ny;
-    g->np_model = np_model;
-    g->n_pairs = n_pairs;
-    g->n_pos = n_pos;
-    free(start), free(col), free(nzi), free(fill), free(pos_of);
-    return g;
-fail:
-    free(start), free(col), free(nzi), free(fill), free(pos_of);
-    return NULL;
-}
-
 static external_function_param_casadi *load_fun(cfmpc_solver *s, const char *name, int kind,
                                                 int stage, int nx1, char *err, int errlen)
 {
@@ -228,7 +120,7 @@ static external_function_param_casadi *load_fun(cfmpc_solver *s, const char *nam
         return NULL;
     }
     /* external cost: f (1 x 1), its gradient ((nu + nx) x 1, checked as the "jacobian") and
-     * J (ny x (nu + nx)), from which gn_cost_evaluate forms the Hessian */
+     * the Hessian ((nu + nx) square) */
     int rows0 = dyn ? nx1 : (kind == FUN_Y || kind == FUN_Y_JAC) ? (ext ? 1 : DIM(s, ny, stage))
                                                                  : DIM(s, nh, stage);
     if (sp_rows(spo(0)) != rows0 || sp_cols(spo(0)) != 1) {
@@ -241,16 +133,15 @@ static external_function_param_casadi *load_fun(cfmpc_solver *s, const char *nam
                       stage, name, sp_rows(spo(1)), sp_cols(spo(1)), nu + nx, rows0);
         return NULL;
     }
-    const bool gn = ext && kind == FUN_Y_JAC;
-    if (gn && (sp_rows(spo(2)) != DIM(s, ny, stage) || sp_cols(spo(2)) != nu + nx ||
-               sp_rows(spo(3)) != 0 || sp_cols(spo(4)) != nu + nx)) {
-        cfmpc_set_err(err, errlen, "stage %d: external cost '%s' has a residual Jacobian of "
-                      "%dx%d, expected %dx%d", stage, name, sp_rows(spo(2)), sp_cols(spo(2)),
-                      DIM(s, ny, stage), nu + nx);
+    if (ext && kind == FUN_Y_JAC &&
+        (sp_rows(spo(2)) != nu + nx || sp_cols(spo(2)) != nu + nx || sp_rows(spo(3)) != 0 ||
+         sp_cols(spo(4)) != nu + nx)) {
+        cfmpc_set_err(err, errlen, "stage %d: external cost '%s' has a Hessian of %dx%d, "
+                      "expected %dx%d", stage, name, sp_rows(spo(2)), sp_cols(spo(2)),
+                      nu + nx, nu + nx);
         return NULL;
     }
-    cfmpc_gn_cost *g = gn ? gn_cost_new(spo(2), DIM(s, np, stage)) : NULL;
-    external_function_param_casadi *f = gn ? (g ? &g->f : NULL) : calloc(1, sizeof *f);
+    external_function_param_casadi *f = calloc(1, sizeof *f);
     if (!f) {
         cfmpc_set_err(err, errlen, "out of memory");
         return NULL;
@@ -262,7 +153,6 @@ static external_function_param_casadi *load_fun(cfmpc_solver *s, const char *nam
     f->casadi_n_in = n_in;
     f->casadi_n_out = n_out;
     external_function_param_casadi_create(f, np);
-    if (gn) f->evaluate = gn_cost_evaluate;
     return f;
 }
 
