@@ -376,6 +376,22 @@ def test_external_cost_form_equals_nls(toy, cache_dir, kw):
         np.testing.assert_allclose(hb, ha, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("cond_n", [1, 2])
+def test_external_cost_form_equals_nls_with_partial_condensing(toy, cache_dir, cond_n):
+    """The external form's Hessian blocks carry their lower triangle only (the upper is zero):
+    HPIPM's partial condensing reads the lower one too, so both forms give the same solves."""
+    res = {}
+    for form in ("nls", "external"):
+        opts = SolverOptions(**{**TIGHT, "max_iter": 30}, cost_form=form, qp_cond_n=cond_n)
+        with make(toy, opts, cache_dir) as s:
+            res[form] = s.solve()
+    a, b = res["nls"], res["external"]
+    assert a.status == b.status == 0
+    assert a.sqp_iter == b.sqp_iter and a.qp_iter == b.qp_iter
+    assert max_error(a, b) < 1e-10
+    assert max_error(b, ipopt(toy)) < 1e-6
+
+
 def _qp_warm_starts(res):
     """The warm start of each QP of a solve (a converged last row has no QP)."""
     it = res.iterations
