@@ -79,9 +79,7 @@ def _child(args: argparse.Namespace, states_path: str) -> None:
             def step(self, t: float, q: np.ndarray, v: np.ndarray) -> TickResult:
                 tau = taus[min(self.k, len(taus) - 1)].copy()
                 self.k += 1
-                return TickResult(tau=tau, ok=True, status=0, sqp_iter=0, cost=0.0,
-                                  solve_s=0.0, timing={}, fallback=None, predicted={},
-                                  contact_plan=np.ones(2, dtype=bool), stats={})
+                return TickResult(tau=tau, solve_s=0.0)
 
         n = len(taus)
         run_cfg = cfg.replace_dotted({"sim.duration": n * cfg.controller.period})

@@ -122,7 +122,7 @@ class Linearization:
         mq, mv = ca.MX.sym("q0", r.nq), ca.MX.sym("v0", r.nv)
         m_L, m_rhs, m_jac, *rest = terms(mq, mv)
         sol = solve.map(rhs.shape[1])(m_L, m_rhs)  # (nv, columns): one loop in C
-        wb = ca.vertcat(mq, ca.vec(sol[:, :-1]), -sol[:, -1], m_jac, ca.DM.ones(2))
+        wb = ca.vertcat(mq, ca.vec(sol[:, :-1]), -sol[:, -1], m_jac, ones)
         fn = ca.Function("cfmpc_linearization", [mq, mv], [wb, *rest], ["q0", "v0"],
                          ["wb", "srb", "jl", "jr", "rl", "rr"])
         shapes = [(self._sizes[0],), (self._sizes[1],), (6, r.nv), (6, r.nv), (3, 3), (3, 3)]
