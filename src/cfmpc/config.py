@@ -112,6 +112,10 @@ class ControllerConfig(Section):
     """Warm start from the previous plan moved in time to the new tick (linear interpolation
     between its nodes, within each phase) instead of the plan as it was (ours; fewer HPIPM
     iterations, slightly larger height error: measured in configs/paper.toml)."""
+    tick_program: bool = True
+    """Run a warm-started tick's compiled steps (linearization, references, term writer,
+    re-charted warm start), its sends and its solve in one C crossing
+    (cfmpc.solver.program); false: step by step from Python. Same results (tested)."""
     velocity_offset_max: float = 0.1
     """Integral action: the velocity offset stays within this (m/s) plus
     ``velocity_offset_fraction`` of the command (ours)."""

@@ -35,12 +35,15 @@ def test_failed_solve_falls_back_to_the_previous_plan(robot):
     good = ctl.step(0.0, q, v)
     assert good.ok and good.fallback is None
     plan_u = [u.copy() for u in ctl._plan[3]]
-    real_solve = ctl.solver.solve
+    real_solve, real_run = ctl.solver.solve, ctl.solver.run_program
 
     def failing():
         return dataclasses.replace(real_solve(), status=4)
 
-    ctl.solver.solve = failing
+    def failing_program(prog):
+        return dataclasses.replace(real_run(prog), status=4)
+
+    ctl.solver.solve, ctl.solver.run_program = failing, failing_program
     try:
         bad = ctl.step(0.03, q, v)  # 30 ms after the plan: its WB stage 1 (dt_wb = 20 ms)
         assert not bad.ok and bad.fallback == "status 4"
@@ -49,14 +52,15 @@ def test_failed_solve_falls_back_to_the_previous_plan(robot):
         again = ctl.step(0.04, q, v)  # the limit is the simulation loop's (tests/sim)
         assert not again.ok and ctl.failures == 2 and ctl.fallbacks == 2
     finally:
-        ctl.solver.solve = real_solve
+        ctl.solver.solve, ctl.solver.run_program = real_solve, real_run
     assert ctl.step(0.05, q, v).ok and ctl.failures == 0 and ctl.fallbacks == 2
     ctl.reset(0.0, q, v)
     assert ctl.failures == 0 and ctl.fallbacks == 0 and ctl._plan is None
     abort = Controller(robot, cfg.replace_dotted({"controller.fallback": "abort"}))
     abort.step(0.0, q, v)
-    abort_solve = abort.solver.solve
+    abort_solve, abort_run = abort.solver.solve, abort.solver.run_program
     abort.solver.solve = lambda: dataclasses.replace(abort_solve(), status=4)
+    abort.solver.run_program = lambda prog: dataclasses.replace(abort_run(prog), status=4)
     with pytest.raises(SolverError, match="solve failed at t = 0.030"):
         abort.step(0.03, q, v)
 

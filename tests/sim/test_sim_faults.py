@@ -37,9 +37,15 @@ class FlakySolver:
         return np.full_like(u, np.nan) if self._nan else u
 
     def solve(self):
+        return self._wrapped(self.inner.solve)
+
+    def run_program(self, program):  # the controller's warm-started ticks (tick_program)
+        return self._wrapped(lambda: self.inner.run_program(program))
+
+    def _wrapped(self, call):
         i, self.calls = self.calls, self.calls + 1
         self._nan = False
-        res = self.inner.solve()
+        res = call()
         if i not in self.fail_at:
             return res
         if self.mode == "raise":

@@ -11,8 +11,13 @@ Each tick (one call of :meth:`Controller.step`):
    (:mod:`cfmpc.controller.references`), which every term writes into its rows
    (:mod:`cfmpc.controller.writer`);
 4. the previous solution, re-expressed around the new q0, is the warm start;
-5. the SQP runs and the first torque is returned. A failed or non-finite solve falls back
-   (``controller.fallback``), counted and logged.
+5. the SQP runs and the first torque is returned. A failed or non-finite solve, or a
+   warm start that is not finite, falls back (``controller.fallback``), counted and logged.
+
+Steps 2-5 of a warm-started tick run as one tick program (``controller.tick_program``,
+:mod:`cfmpc.solver.program`): the compiled functions, copies and sends in one C crossing,
+after Python has written the state, the node times and the integral action's offset. It
+gives the step-by-step path's results bit for bit (tests/controller/test_controller_core.py).
 
 Nodes of the horizon (acados stages): ``0 .. n_wb-1`` whole-body, ``n_wb`` transition, then
 SRB stages and the terminal node. Gait row of node j: j up to the transition, j - 1 after it
@@ -40,6 +45,7 @@ from cfmpc.ocp.cascade import build_models, build_problem
 from cfmpc.robot import Robot
 from cfmpc.solver import Solver
 from cfmpc.solver.compiled import CompiledFunction
+from cfmpc.solver.program import Call, Check, Copy, TickProgram
 from cfmpc.solver.solver import ITER_COLUMNS, Timing
 
 __all__ = ["Controller", "make_controller"]
@@ -135,9 +141,50 @@ class Controller:
         self._wrench_at = (np.array(w_idx), np.array(w_row) * 2 + np.array(w_side))
         self._phase_dt = {"x_wb": self.models.dt_wb, "u_wb": self.models.dt_wb,
                           "x_srb": self.models.dt_srb, "u_srb": self.models.dt_srb}
+        # the warm start's u and the plan's (x, q0) the re-chart reads, kept for the program
+        self._plan_u_buf = np.zeros(self.solver.iterate_buffer("u").size)
+        self._program = self._build_program() if cfg.controller.tick_program else None
         self.reset(0.0, robot.q_stand, np.zeros(nv))
 
     # ------------------------------------------------------------------ helpers
+    def _build_program(self) -> TickProgram:
+        """A warm-started tick after the Python-side inputs (:meth:`_program_tick`) as one
+        solver crossing: linearization -> references -> term writer, x0, the re-charted
+        warm start, the sends and the solve (cfmpc.solver.program)."""
+        lin, refs, nv = self.linearization, self.references, self.robot.nv
+        lq, lv = lin.inputs
+        ri = refs.inputs
+        steps: list[Call | Copy | Check] = [lin.program_step()]
+        steps += [Copy(ri["q0"], lq), Copy(ri["v0"], lv)]
+        for k, side in enumerate(SIDES):
+            steps += [Copy(ri[f"jc_{side}"], lin.jc[k]),
+                      Copy(ri[f"sole_rot_{side}"], lin.sole_rot[k])]
+        steps.append(refs.program_step())
+        writer_steps, touched = self.writer.program_steps()
+        steps += writer_steps
+        steps.append(Copy(self.data.x0[nv:], lv))  # x0 = [dq = 0, v]
+        it_x, it_u = self.solver.iterate_buffer("x"), self.solver.iterate_buffer("u")
+        steps += [Copy(it_u, self._plan_u_buf), Copy(self._rechart.inputs[2], lq),
+                  Call(self._rechart, "warm_start"),
+                  Check(it_x, f"iterate x needs {it_x.size} finite values (warm start)"),
+                  Check(it_u, f"iterate u needs {it_u.size} finite values (warm start)")]
+        # the order of Solver.solve's flush: the changed fields sorted, the weights, the iterate
+        fields = sorted((set(touched) | {"x0"}) - {"w", "W"})
+        fields += ["w"] if "w" in touched else []
+        return self.solver.program(steps, [*fields, "x", "u"])
+
+    def _program_tick(self, t: float, q: np.ndarray, v: np.ndarray) -> bool:
+        """Whether this tick runs the program; if so its Python-side inputs are written."""
+        prog = self._program
+        if prog is None or self._plan is None or self.cfg.controller.warm_start_shift \
+                or not self.solver.options.warm_start or self.data.full_w:
+            return False
+        lq, lv = self.linearization.inputs
+        lq[...] = q
+        lv[...] = v
+        self.references.load_commanded(t)
+        return True
+
     def _initial_guess(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A standing guess at (q, v): WB states [0, v], SRB states with the feet where they
         are, zero inputs (concatenated x, u)."""
@@ -276,21 +323,30 @@ class Controller:
         self._integrate_velocity(q, v)
         if self._delay > 0.0 and self._plan is not None:
             t, q, v = self._predict(t, q, v, self._delay)
-        lin = self.linearization
-        lin.update_bound(q, v)
-        t_lin = time.perf_counter()
-        self.references.tick_bound(t, q, v, lin.jc, lin.sole_rot)
-        self.writer.write_bound()
-        contact = self._tick_fields["contact"]  # (horizon rows, 2), 1.0 / 0.0
-        self._x0[self.robot.nv:] = v
-        self.solver.data.set_x0(self._x0)
-        if self._plan is None:
-            self.solver.set_iterate(*self._initial_guess(q, v))
+        prog = self._program if self._program_tick(t, q, v) else None
+        if prog is None:
+            lin = self.linearization
+            lin.update_bound(q, v)
+            t_lin = time.perf_counter()
+            self.references.tick_bound(t, q, v, lin.jc, lin.sole_rot)
+            self.writer.write_bound()
+            self._x0[self.robot.nv:] = v
+            self.solver.data.set_x0(self._x0)
         else:
-            self._warm_start(t, q)
-        t_prep = time.perf_counter()
+            t_lin = time.perf_counter()
+        t_prep = t_lin
+        contact = self._tick_fields["contact"]  # (horizon rows, 2), 1.0 / 0.0
+        error = ""
         try:
-            res = self.solver.solve()
+            if prog is not None:
+                res = self.solver.run_program(prog)
+            else:
+                if self._plan is None:
+                    self.solver.set_iterate(*self._initial_guess(q, v))
+                else:
+                    self._warm_start(t, q)
+                t_prep = time.perf_counter()
+                res = self.solver.solve()
         except SolverError as exc:
             res = None
             error = str(exc)
@@ -310,6 +366,11 @@ class Controller:
             tau = res.u[0][: self.robot.nj].copy()
             self._plan_x, self._plan_u = res.x_flat, res.u_flat
             self._plan = (t, q.copy(), res.x, res.u)
+            if self._program is not None:  # what the program's warm start reads
+                x_in, q_in, _ = self._rechart.inputs
+                np.copyto(x_in, res.x_flat)
+                q_in[...] = q
+                np.copyto(self._plan_u_buf, res.u_flat)
             self.failures = 0
         else:
             self.failures += 1
@@ -328,8 +389,11 @@ class Controller:
             self._update_delay(t_end - t_start)
         timing = ({key: getattr(res.timing, k) for key, k in _TIMING_KEYS}
                   if res is not None else {})
-        timing.update(lin_terms=t_lin - t_start, prepare=t_prep - t_start,
-                      solve_call=t_solve - t_prep, finish=t_end - t_solve)
+        steps_s = lin_s = 0.0
+        if prog is not None:  # the program's steps count as preparation, as in Python
+            steps_s, lin_s = prog.times("linearization")
+        timing.update(lin_terms=t_lin - t_start + lin_s, prepare=t_prep - t_start + steps_s,
+                      solve_call=t_solve - t_prep - steps_s, finish=t_end - t_solve)
         predicted = {}
         if res is not None:
             # the phases' stages are contiguous in the flat solution: (stages, size) views

@@ -22,6 +22,7 @@ from cfmpc.kinematics import SymbolicKinematics
 from cfmpc.rigid_body import RigidBodyDynamics, cholesky_factor, column_solve_function
 from cfmpc.robot import Robot
 from cfmpc.solver.compiled import CompiledFunction
+from cfmpc.solver.program import Call
 
 __all__ = ["Linearization"]
 
@@ -84,6 +85,23 @@ class Linearization:
         self._rot_buf = [np.eye(3), np.eye(3)]
         srb = srb_out if srb_out is not None else np.zeros(self._sizes[1])
         self._compiled.bind([wb_out, srb, *self._jc_buf, *self._rot_buf])
+        self.jc, self.sole_rot = self._jc_buf, self._rot_buf
+
+    @property
+    def inputs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The (q0, v0) buffers the compiled function reads (:meth:`bind` first): a tick
+        program's producer writes them in place."""
+        if self._compiled is None:
+            raise CfmpcError("Linearization.inputs before bind")
+        q0, v0 = self._compiled.inputs
+        return q0, v0
+
+    def program_step(self) -> Call:
+        """:meth:`update_bound`'s evaluation as a tick program step (cfmpc.solver.program),
+        on :attr:`inputs`, into the bound arrays and :attr:`jc` / :attr:`sole_rot`."""
+        if self._compiled is None:
+            raise CfmpcError("Linearization.program_step before bind")
+        return Call(self._compiled, "linearization")
 
     def update_bound(self, q0: np.ndarray, v0: np.ndarray) -> None:
         """The parameters of :meth:`update`, from the compiled rigid-body function, into the

@@ -18,6 +18,7 @@ import numpy as np
 
 from cfmpc.config import Config
 from cfmpc.controller.reference_math import (
+    TICK_INPUTS,
     TICK_OUTPUTS,
     ReferenceConstants,
     swing_xy_shape,
@@ -28,10 +29,15 @@ from cfmpc.gait.reference import GaitReference, HorizonSampler
 from cfmpc.kinematics import SymbolicKinematics
 from cfmpc.robot import Robot
 from cfmpc.solver.compiled import CompiledFunction
+from cfmpc.solver.program import Call
 
 __all__ = ["Tick", "References", "swing_xy_shape"]
 
 SIDES = ("left", "right")
+
+#: Positions in TICK_INPUTS of what References.load_commanded writes, in its order.
+_COMMANDED_AT = tuple(TICK_INPUTS.index(n) for n in (
+    "t", "base_vel", "base_height", "base_xy", "base_yaw", "velocity_offset"))
 
 
 @dataclass
@@ -117,6 +123,7 @@ class References:
         kin = kin or SymbolicKinematics.from_robot(robot)
         self.function, ins, outs = tick_function(kin, self.constants, self.sampler.sample_sx)
         self._compiled = CompiledFunction(self.function, ins, outs, cache_dir)
+        self._commanded_last: list[np.ndarray] | None = None  # what load_commanded wrote
 
     def tick(self, t: float, q0: np.ndarray, v0: np.ndarray, jc: list[np.ndarray],
              sole_rot: list[np.ndarray]) -> Tick:
@@ -165,6 +172,31 @@ class References:
         for name, value in (("h_max", self._h_max), ("fz_max", self._fz_max)):
             if name in fields:
                 fields[name][...] = value
+
+    @property
+    def inputs(self) -> dict[str, np.ndarray]:
+        """The compiled function's input buffers by name (TICK_INPUTS), for a tick program's
+        producers to write in place."""
+        return dict(zip(TICK_INPUTS, self._compiled.inputs, strict=True))
+
+    def program_step(self) -> Call:
+        """:meth:`tick_bound`'s evaluation as a tick program step (cfmpc.solver.program): it
+        reads :attr:`inputs`, which :meth:`load_commanded` and the program's copies fill."""
+        return Call(self._compiled, "references")
+
+    def load_commanded(self, t: float) -> None:
+        """Write the inputs a tick program does not: the node times, the commanded base
+        motion from time t (s) (rewritten only after the command changed) and the velocity
+        offset."""
+        ins = self._compiled.inputs
+        nodes, *motion = self.sampler.commanded(t)
+        ins[_COMMANDED_AT[0]][...] = nodes
+        last = self._commanded_last
+        if last is None or any(a is not b for a, b in zip(motion, last, strict=True)):
+            for k, value in zip(_COMMANDED_AT[1:5], motion, strict=True):
+                ins[k][...] = value
+            self._commanded_last = motion
+        ins[_COMMANDED_AT[5]][...] = self.velocity_offset
 
     def tick_bound(self, t: float, q0: np.ndarray, v0: np.ndarray, jc: list[np.ndarray],
                    sole_rot: list[np.ndarray]) -> None:

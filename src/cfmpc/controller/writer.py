@@ -30,6 +30,7 @@ from cfmpc.ocp.model import KIND_FIELDS
 from cfmpc.ocp.problem import Problem
 from cfmpc.ocp.terms.base import TICK_FIELDS, tick_field_shape
 from cfmpc.solver.compiled import CompiledFunction, sx_array, sx_flat
+from cfmpc.solver.program import Call, Copy
 
 __all__ = ["TermWriter"]
 
@@ -194,6 +195,26 @@ class TermWriter:
             view[:] = params
             view[:, cols] = contact
         self._finish(data)
+
+    def program_steps(self) -> tuple[list[Call | Copy], tuple[str, ...]]:
+        """:meth:`write_bound` as tick program steps (cfmpc.solver.program), and the data
+        fields it changes (for the program to send). The first node's constant inactive rows
+        are written now (nothing else writes them)."""
+        data = self._bound_data
+        if data is None:
+            raise SolverError(f"term writer of '{self.problem.name}': program_steps before "
+                              "bind")
+        steps: list[Call | Copy] = [Call(self._fn, "writer")]
+        for view, params, cols, contact in self._p_phases:
+            if not isinstance(cols, slice) or cols.step not in (None, 1):
+                raise SolverError(f"term writer of '{self.problem.name}': the contact columns "
+                                  "of a phase's parameters are not one block")
+            steps += [Copy(view, params), Copy(view[:, cols], contact)]
+        a0 = data.arrays[self._first_group]
+        for f_lo, f_up, idx in self._first_inactive:
+            a0[f_lo][0, idx] = -np.inf
+            a0[f_up][0, idx] = np.inf
+        return steps, self._touched
 
     def _finish(self, data: ProblemData) -> None:
         a0 = data.arrays[self._first_group]

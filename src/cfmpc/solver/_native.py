@@ -16,7 +16,7 @@ from cfmpc.errors import SolverError
 
 __all__ = ["lib_dir", "glue", "tables", "ERRLEN", "FUN_KINDS"]
 
-_GLUE_ABI_VERSION = 7
+_GLUE_ABI_VERSION = 8
 _GLUE_NAME = "libcfmpc_acados.so"
 ERRLEN = 512
 #: Function kinds per model, in the glue's order (FUN_DYN .. FUN_BND).
@@ -109,6 +109,9 @@ def _load() -> tuple[ctypes.CDLL, dict[str, MappingProxyType[str, int]]]:
     lib.cfmpc_field_len.restype = ctypes.c_long
     lib.cfmpc_field_len.argtypes = [vp, ctypes.c_int]
     lib.cfmpc_solve.restype = ctypes.c_int
+    lib.cfmpc_tick.restype = ctypes.c_int
+    lib.cfmpc_tick.argtypes = [vp, vp, ctypes.c_int, vp, ctypes.c_int, vp, vp, vp, vp,
+                               vp, ctypes.c_long, vp, ctypes.c_long, vp, vp]
     lib.cfmpc_solve.argtypes = [vp, vp]
     lib.cfmpc_iter_stats.restype = ctypes.c_int
     lib.cfmpc_iter_stats.argtypes = [vp, vp, ctypes.c_int]

@@ -117,6 +117,14 @@ class CompiledFunction:
             raise SolverError(f"function '{self.name}': run_bound before bind")
         self._run(self._bound_ptrs)
 
+    def bound_pointers(self) -> tuple[int, int, int, int, int]:
+        """(function, arg, res, iw, w) addresses of a :meth:`run_bound` call, for a caller in
+        C (cfmpc.solver.program); valid while this object lives."""
+        if self._bound_ptrs is None:
+            raise SolverError(f"function '{self.name}': bound_pointers before bind")
+        fn = ctypes.cast(self._fn, ctypes.c_void_p).value
+        return (fn, *self._bound_ptrs)
+
     def _check_count(self, outputs: Sequence[np.ndarray]) -> None:
         if len(outputs) != len(self.out_shapes):
             raise SolverError(f"function '{self.name}': {len(self.out_shapes)} outputs "

@@ -40,8 +40,9 @@ from cfmpc.ocp.data import ProblemData
 from cfmpc.ocp.problem import Problem
 from cfmpc.solver import _native, codegen
 from cfmpc.solver.options import SolverOptions
+from cfmpc.solver.program import Call, Check, Copy, TickProgram
 
-__all__ = ["Solver", "SolveResult", "Timing", "STATUS_NAMES", "ITER_COLUMNS"]
+__all__ = ["Solver", "SolveResult", "StageArrays", "Timing", "STATUS_NAMES", "ITER_COLUMNS"]
 
 STATUS_NAMES = {
     0: "SUCCESS",
@@ -81,6 +82,26 @@ class Timing:
     python: float
 
 
+class StageArrays(Sequence[np.ndarray]):
+    """The per-stage arrays of a concatenated one: views of it, made on access."""
+
+    __slots__ = ("_flat", "_slices")
+
+    def __init__(self, flat: np.ndarray, slices: Sequence[slice]) -> None:
+        self._flat, self._slices = flat, slices
+
+    def __len__(self) -> int:
+        return len(self._slices)
+
+    def __getitem__(self, i):  # type: ignore[override]
+        if isinstance(i, slice):
+            return [self._flat[sl] for sl in self._slices[i]]
+        return self._flat[self._slices[i]]
+
+    def __repr__(self) -> str:
+        return f"StageArrays({[self._flat[sl] for sl in self._slices]!r})"
+
+
 @dataclass(frozen=True)
 class SolveResult:
     """Outcome of one solve.
@@ -91,8 +112,8 @@ class SolveResult:
     linearisation point; iterations: (rows, len(ITER_COLUMNS)) per-iteration statistics
     (:data:`ITER_COLUMNS`: residuals, QP status and HPIPM iterations, LM term, QP tolerance,
     QP warm start used, eigenvalues lifted by the projection); x, u: per-stage arrays (u of
-    size 0 where nu = 0; the terminal stage has no u), views of x_flat, u_flat (all stages
-    concatenated).
+    size 0 where nu = 0; the terminal stage has no u; a :class:`StageArrays`), views of x_flat,
+    u_flat (all stages concatenated).
     """
 
     status: int
@@ -103,8 +124,8 @@ class SolveResult:
     residuals: dict[str, float]
     timing: Timing
     iterations: np.ndarray
-    x: list[np.ndarray]
-    u: list[np.ndarray]
+    x: Sequence[np.ndarray]
+    u: Sequence[np.ndarray]
     x_flat: np.ndarray
     u_flat: np.ndarray
 
@@ -194,6 +215,7 @@ class Solver:
         self._S_result = [S[k] for k in ("sqp_iter", "qp_iter", "cost", "res_stat", "res_eq",
                                          "res_ineq", "res_comp")]
         self._iter_buf = np.zeros((options.max_iter, len(self._tab["iter_cols"])))
+        self._where = (ctypes.c_int * 2)()
         self._result_ptrs = (self._x_buf.ctypes.data, self._x_buf.size, self._u_buf.ctypes.data,
                              self._u_buf.size, self._iter_buf.ctypes.data)
         self._iter_cols = np.array([self._tab["iter_cols"][c] for c in ITER_COLUMNS
@@ -534,13 +556,63 @@ class Solver:
         st = self._stats.tolist()
         rows = int(st[self._S_rows])
         self._lib.cfmpc_results(h, *self._result_ptrs, rows)
+        return self._result(t0, status, st, 0.0)
+
+    def program(self, steps: Sequence[Call | Copy | Check], fields: Sequence[str]
+                ) -> TickProgram:
+        """A :class:`~cfmpc.solver.program.TickProgram` of ``steps`` that then sends
+        ``fields`` (data fields with a flat buffer, ``x0``, and ``x`` / ``u``: the iterate
+        buffers, see :meth:`iterate_buffer`) and solves, for :meth:`run_program`. The
+        weights are sent as ``w`` (a full W set later makes :meth:`run_program` refuse)."""
+        arrays = []
+        for f in fields:
+            if f not in self._F or f in ("W", "pi", "sl", "su", "lam", "t"):
+                raise SolverError(f"problem '{self.problem.name}': a tick program cannot "
+                                  f"send '{f}'")
+            if f in ("x", "u"):
+                arrays.append(self._next[f])
+            elif f == "x0" or f in self.data._flat:
+                arrays.append(self.data.flat(f))
+            else:
+                raise SolverError(f"problem '{self.problem.name}': field '{f}' has no flat "
+                                  "buffer a tick program could send")
+        return TickProgram(steps, fields, arrays, [self._F[f] for f in fields])
+
+    def run_program(self, program: TickProgram) -> SolveResult:
+        """Run a tick program (:meth:`program`): its steps, its sends and a solve, in one
+        crossing, after any other changed data (:meth:`solve` otherwise)."""
+        t0 = time.perf_counter()
+        if self.data.full_w:
+            raise SolverError(f"problem '{self.problem.name}': a tick program sends the "
+                              "diagonal weights; a full W needs solve()")
+        if not self.data.x0_set:
+            raise SolverError(f"problem '{self.problem.name}': data.set_x0 before solve")
+        self._flush()
+        self._needs_guess = False
+        where = self._where
+        status = int(self._lib.cfmpc_tick(self._h(), *program.args,
+                                          self._stats_ptr, *self._result_ptrs[:4],
+                                          self._result_ptrs[4], ctypes.addressof(where)))
+        if where[0] == 0:
+            raise SolverError(f"problem '{self.problem.name}': tick program: "
+                              f"{program.step_error(where[1])}")
+        if where[0] == 1:
+            if status == -5:
+                raise SolverError(f"problem '{self.problem.name}': a full (non-diagonal) "
+                                  "weight matrix W needs solver.cost_form = 'nls'")
+            raise SolverError(f"problem '{self.problem.name}': setting "
+                              f"'{program.fields[where[1]]}' failed ({status})")
+        return self._result(t0, status, self._stats.tolist(), program.times("")[0])
+
+    def _result(self, t0: float, status: int, st: list[float], steps_s: float
+                ) -> SolveResult:
+        rows = int(st[self._S_rows])
         xc, uc = self._x_buf.copy(), self._u_buf.copy()
-        x = [xc[sl] for sl in self._x_slices]
-        u = [uc[sl] for sl in self._u_slices]
+        x, u = StageArrays(xc, self._x_slices), StageArrays(uc, self._u_slices)
         t3 = time.perf_counter()
         tot, lin, qp, qp_solver, reg, glue = (st[i] for i in self._S_timing)
         timing = Timing(total=t3 - t0, acados=tot, lin=lin, qp=qp, qp_solver=qp_solver,
-                        reg=reg, glue=glue - tot, python=(t3 - t0) - glue)
+                        reg=reg, glue=glue - tot, python=(t3 - t0) - glue - steps_s)
         if status == -3:
             raise SolverError(f"problem '{self.problem.name}': a lower bound exceeds its upper "
                               "bound once the expressions' offsets are applied")

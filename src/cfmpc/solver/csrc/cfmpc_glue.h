@@ -13,7 +13,7 @@
 #include "acados/utils/external_function_generic.h"
 #include "acados_c/ocp_nlp_interface.h"
 
-#define CFMPC_GLUE_ABI_VERSION 7
+#define CFMPC_GLUE_ABI_VERSION 8
 #define CFMPC_ERRLEN 512
 
 /* Integer options (Python: SolverOptions -> iopt). */
@@ -173,6 +173,10 @@ int cfmpc_set(cfmpc_solver *s, int field, const double *data, long n);
 int cfmpc_set_w_diag(cfmpc_solver *s, const double *w, long n);
 int cfmpc_get(cfmpc_solver *s, int field, double *out, long n);
 int cfmpc_flush(cfmpc_solver *s);
+int cfmpc_set_many(cfmpc_solver *s, int n, const int *fields, const double *const *data,
+                   const long *lens, int *bad);
+int cfmpc_results(cfmpc_solver *s, double *x, long nx, double *u, long nu, double *iter,
+                  int rows);
 
 /* HPIPM v0.2.2's own floor of the dual warm start (x_ocp_qp_ipm.c, init_var: thr0) */
 #define HPIPM_WS_FLOOR 0.1
@@ -190,5 +194,18 @@ void cfmpc_init_var_delegate(int on);            /* tests: warm start 2 by HPIPM
 /* cfmpc_solve.c */
 int cfmpc_solve(cfmpc_solver *s, double *stats);
 int cfmpc_iter_stats(cfmpc_solver *s, double *out, int rows);
+
+/* cfmpc_program.c: one step of a tick program (Python: cfmpc.solver.program._Op).
+ * CALL: fn(a = arg, b = res, c = iw, d = w, 0) of a generated function, nonzero fails;
+ * COPY: rows rows of n doubles, a + r dst_stride <- b + r src_stride (strides in doubles);
+ * CHECK: the n doubles at a are finite, else fails. */
+enum { CFMPC_OP_CALL = 0, CFMPC_OP_COPY = 1, CFMPC_OP_CHECK = 2 };
+typedef struct cfmpc_op {
+    long op, n, rows, dst_stride, src_stride;
+    void *fn, *a, *b, *c, *d;
+} cfmpc_op;
+int cfmpc_tick(cfmpc_solver *s, const cfmpc_op *ops, int n_ops, double *op_s, int n_fields,
+               const int *fields, const double *const *data, const long *lens, double *stats,
+               double *x, long nx, double *u, long nu, double *iter, int *where);
 
 #endif
