@@ -129,3 +129,13 @@ def test_a_full_weight_matrix_needs_solve(toy, cache_dir):
         s.data.set_weight("a", "track", np.array([[10.0, 3.0], [3.0, 5.0]]), full=True)
         with pytest.raises(SolverError, match="full W needs solve"):
             s.run_program(prog)
+
+
+def test_a_program_runs_only_on_its_own_open_solver(toy, cache_dir):
+    with make(toy, PLAIN, cache_dir) as a, make(toy, PLAIN, cache_dir) as b:
+        prog = a.program([], ["x0"])
+        with pytest.raises(SolverError, match="built by another solver"):
+            b.run_program(prog)
+        assert a.run_program(prog).status == 0
+    with pytest.raises(SolverError, match="closed"):
+        a.run_program(prog)

@@ -145,6 +145,10 @@ class TickProgram:
         self.args = (ctypes.addressof(ops), len(self.steps), self.op_s.ctypes.data, n,
                      ctypes.addressof(self._ids), ctypes.addressof(self._ptrs),
                      ctypes.addressof(self._lens))
+        #: set by the solver that builds the program (Solver.program): its crossing's
+        #: arguments and that solver's identity
+        self.call_args: tuple[int, ...] = ()
+        self.solver_id: int | None = None
 
     def step_error(self, k: int) -> str:
         """The message of step k's failure."""

@@ -576,7 +576,12 @@ class Solver:
             else:
                 raise SolverError(f"problem '{self.problem.name}': field '{f}' has no flat "
                                   "buffer a tick program could send")
-        return TickProgram(steps, fields, arrays, [self._F[f] for f in fields])
+        prog = TickProgram(steps, fields, arrays, [self._F[f] for f in fields])
+        # the whole argument list of its crossing, fixed while this solver is open
+        prog.call_args = (self._h(), *prog.args, self._stats_ptr, *self._result_ptrs,
+                          ctypes.addressof(self._where))
+        prog.solver_id = id(self)
+        return prog
 
     def run_program(self, program: TickProgram) -> SolveResult:
         """Run a tick program (:meth:`program`): its steps, its sends and a solve, in one
@@ -587,12 +592,14 @@ class Solver:
                               "diagonal weights; a full W needs solve()")
         if not self.data.x0_set:
             raise SolverError(f"problem '{self.problem.name}': data.set_x0 before solve")
+        if program.solver_id != id(self):
+            raise SolverError(f"problem '{self.problem.name}': the tick program was built by "
+                              "another solver")
+        self._h()  # open
         self._flush()
         self._needs_guess = False
         where = self._where
-        status = int(self._lib.cfmpc_tick(self._h(), *program.args,
-                                          self._stats_ptr, *self._result_ptrs[:4],
-                                          self._result_ptrs[4], ctypes.addressof(where)))
+        status = self._lib.cfmpc_tick(*program.call_args)
         if where[0] == 0:
             raise SolverError(f"problem '{self.problem.name}': tick program: "
                               f"{program.step_error(where[1])}")
