@@ -211,3 +211,62 @@ def test_uncondensed_qp_path_keeps_the_cascade_ticks(robot):
         assert a.ok and b.ok
         np.testing.assert_array_equal(a.stats["qp_iter"], b.stats["qp_iter"])
         np.testing.assert_allclose(a.tau, b.tau, rtol=0, atol=1e-9)
+
+
+def test_the_tick_program_gives_the_python_path_ticks(robot):
+    """controller.tick_program (one C crossing per warm-started tick) against the step-by-step
+    Python path: the same torques, plans, costs and HPIPM iterations, bit for bit."""
+    ctls = [Controller(robot, load_config().replace_dotted({"controller.tick_program": on}))
+            for on in (True, False)]
+    assert ctls[0]._program is not None and ctls[1]._program is None
+    rng = np.random.default_rng(3)
+    q = robot.q_stand.copy()
+    for k in range(8):
+        v = 0.05 * rng.standard_normal(robot.nv)
+        q[:3] += 0.003 * rng.standard_normal(3)
+        a, b = (c.step(0.01 * k, q, v) for c in ctls)
+        assert a.ok and b.ok
+        np.testing.assert_array_equal(a.tau, b.tau)
+        np.testing.assert_array_equal(a.stats["qp_iter"], b.stats["qp_iter"])
+        assert a.cost == b.cost
+        for name, arr in a.predicted.items():
+            np.testing.assert_array_equal(arr, b.predicted[name])
+        if k:  # the program ran: its steps' times are part of the tick's preparation
+            total, lin = ctls[0]._program.times("linearization")
+            assert total >= lin > 0.0 and a.timing["prepare"] >= total
+    ctls[0].set_command(0.2, 0.1, 0.3)  # a new command reaches the program's inputs
+    ctls[1].set_command(0.2, 0.1, 0.3)
+    for k in range(8, 11):
+        a, b = (c.step(0.01 * k, q, v) for c in ctls)
+        np.testing.assert_array_equal(a.tau, b.tau)
+    ctls[0].reset(0.0, robot.q_stand, np.zeros(robot.nv))  # no plan: the Python path again
+    assert ctls[0].step(0.0, robot.q_stand, np.zeros(robot.nv)).ok
+
+
+def test_the_tick_program_with_the_realtime_delay_prediction(robot):
+    """Realtime mode solves from the predicted state: the program gets it as the Python path
+    does (the delay, measured in real runs, is fixed here)."""
+    ctls = [Controller(robot, load_config().replace_dotted(
+        {"controller.tick_program": on, "controller.realtime": True})) for on in (True, False)]
+    q, v = robot.q_stand.copy(), np.zeros(robot.nv)
+    for k in range(5):
+        for c in ctls:
+            c._delay = 0.004  # what _update_delay sets from the measured step times
+        a, b = (c.step(0.01 * k, q, v) for c in ctls)
+        assert a.ok and b.ok
+        np.testing.assert_array_equal(a.tau, b.tau)
+        v = v + 0.01
+
+
+def test_a_non_finite_warm_start_falls_back(robot):
+    """A plan that is not finite fails the tick's warm start: a fallback, not a crash."""
+    for on in (True, False):
+        ctl = Controller(robot, load_config().replace_dotted({"controller.tick_program": on}))
+        q, v = robot.q_stand.copy(), np.zeros(robot.nv)
+        assert ctl.step(0.0, q, v).ok
+        ctl._plan_u_buf[0] = np.nan  # what the program's warm start reads
+        ctl._plan_u = ctl._plan_u.copy()
+        ctl._plan_u[0] = np.nan  # what the Python path's reads
+        bad = ctl.step(0.01, q, v)
+        assert not bad.ok and "finite" in bad.fallback, bad.fallback
+        assert ctl.fallbacks == 1
