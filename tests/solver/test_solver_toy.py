@@ -463,3 +463,19 @@ def test_uncondensed_qp_path_equals_acados_partial_condensing(toy, cache_dir):
         np.testing.assert_allclose(pi_a, pi_b, rtol=0, atol=1e-10)
     with make(toy, opts.replace(qp_cond_n=1), cache_dir) as s:
         assert s._lib.cfmpc_set_qp_uncondensed(s._h(), 1) == -2  # only without condensing
+
+
+@pytest.mark.parametrize("mode, value, want", [("BALANCE", -1, 2), ("BALANCE", 0, 0),
+                                               ("ROBUST", -1, 4), ("BALANCE", 3, 3)])
+def test_qp_iter_refinement_reaches_hpipm(toy, cache_dir, mode, value, want):
+    opts = dataclasses.replace(PLAIN, hpipm_mode=mode, qp_iter_refinement=value)
+    with make(toy, opts, cache_dir) as s:
+        assert s._lib.cfmpc_hpipm_itref(s._h()) == want
+        res = s.solve()
+        assert s._lib.cfmpc_hpipm_itref(s._h()) == want  # not reset by the solve
+    assert res.status == 0 and max_error(res, ipopt(toy)) < 1e-6
+
+
+def test_qp_iter_refinement_is_checked():
+    with pytest.raises(CfmpcError, match="qp_iter_refinement"):
+        SolverOptions(qp_iter_refinement=-2)

@@ -16,7 +16,7 @@ from cfmpc.errors import SolverError
 
 __all__ = ["lib_dir", "glue", "tables", "ERRLEN", "FUN_KINDS"]
 
-_GLUE_ABI_VERSION = 8
+_GLUE_ABI_VERSION = 9
 _GLUE_NAME = "libcfmpc_acados.so"
 ERRLEN = 512
 #: Function kinds per model, in the glue's order (FUN_DYN .. FUN_BND).
@@ -121,6 +121,8 @@ def _load() -> tuple[ctypes.CDLL, dict[str, MappingProxyType[str, int]]]:
     lib.cfmpc_qp_hessian.argtypes = [vp, ctypes.c_int, vp]
     lib.cfmpc_set_qp_uncondensed.restype = ctypes.c_int
     lib.cfmpc_set_qp_uncondensed.argtypes = [vp, ctypes.c_int]
+    lib.cfmpc_hpipm_itref.restype = ctypes.c_int
+    lib.cfmpc_hpipm_itref.argtypes = [vp]
     lib.cfmpc_reset_duals.restype = None
     lib.cfmpc_reset_duals.argtypes = [vp]
     return lib, tabs

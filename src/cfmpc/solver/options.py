@@ -88,6 +88,10 @@ class SolverOptions(Section):
     qp_tol_stat, qp_tol_eq, qp_tol_ineq, qp_tol_comp: QP tolerances (FIXED; the adaptive rule's
         starting values are the same rule applied to the first iterate).
     qp_iter_max: HPIPM iteration limit per QP.
+    qp_iter_refinement: HPIPM's iterative refinement of each IPM iteration's corrector step
+        (its itref_corr_max: refinement steps at most); -1: the hpipm_mode's own (BALANCE 2,
+        ROBUST 4, SPEED and SPEED_ABS 0, in acados v0.2.2's HPIPM). 0 (ours): configs/paper.toml
+        says what it changes.
     print_level: acados print level (0 = silent).
     suppress_stdout: redirect C stdout to /dev/null during solves (acados' SQP prints
         "maximum iterations reached" on every budget-limited solve); the SQP the glue drives
@@ -147,6 +151,7 @@ class SolverOptions(Section):
     qp_tol_ineq: float = 1e-8
     qp_tol_comp: float = 1e-8
     qp_iter_max: int = 50
+    qp_iter_refinement: int = 0
     qp_mu0: float = 10.0
     mask_open_bounds: bool = True
     print_level: int = 0
@@ -182,6 +187,8 @@ class SolverOptions(Section):
                     f"floor puts below the QP tolerance at the start), got {v}")
         require(1 <= self.qp_iter_max <= 10000, "qp_iter_max",
                 f"must be in 1..10000, got {self.qp_iter_max}")
+        require(-1 <= self.qp_iter_refinement <= 100, "qp_iter_refinement",
+                f"must be -1 (the hpipm_mode's own) or 0..100, got {self.qp_iter_refinement}")
         nonnegative(self.print_level, "print_level")
         if self.globalization != "fixed_step" and self.driven:
             which = ("adaptive_lm" if self.adaptive_lm else "mask_open_bounds"

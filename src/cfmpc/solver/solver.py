@@ -267,6 +267,7 @@ class Solver:
             "suppress_stdout": int(o.suppress_stdout),
             "mask_bounds": int(o.mask_open_bounds),
             "cost_external": int(o.cost_form == "external"),
+            "qp_itref": o.qp_iter_refinement,
         }
         vals_d = {
             "lm": o.levenberg_marquardt,

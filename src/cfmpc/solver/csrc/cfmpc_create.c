@@ -17,7 +17,10 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "acados/ocp_qp/ocp_qp_hpipm.h"
+#include "acados/ocp_qp/ocp_qp_xcond_solver.h"
 #include "acados_c/external_function_interface.h"
+#include "hpipm_d_ocp_qp_ipm.h"
 #include "cfmpc_glue.h"
 #include "cfmpc_project.h"
 
@@ -28,6 +31,16 @@ void cfmpc_set_err(char *err, int len, const char *fmt, ...)
     va_start(ap, fmt);
     vsnprintf(err, (size_t)len, fmt, ap);
     va_end(ap);
+}
+
+/* HPIPM's itref_corr_max as the solver's QPs use it (tests; -1 for a NULL solver). */
+int cfmpc_hpipm_itref(cfmpc_solver *s)
+{
+    if (!s) return -1;
+    ocp_nlp_opts *nlp = cfmpc_nlp_opts(s);
+    ocp_qp_xcond_solver_opts *xo = nlp->qp_solver_opts;
+    ocp_qp_hpipm_opts *ho = xo->qp_solver_opts;
+    return ho->hpipm_opts->itref_corr_max;
 }
 
 void *cfmpc_nlp_opts(cfmpc_solver *s)
@@ -286,6 +299,14 @@ static void apply_options(cfmpc_solver *s)
     ocp_nlp_solver_opts_set(c, o, "qp_tol_comp", (void *)&d[DO_qp_tol_comp]);
     int pl = io[IO_print_level];
     ocp_nlp_solver_opts_set(c, o, "print_level", &pl);
+    if (io[IO_qp_itref] >= 0) {
+        /* iterative refinement of HPIPM's corrector step, which its arg_set does not expose:
+         * the mode's preset (BALANCE: 2) is overwritten in the argument itself */
+        ocp_nlp_opts *nlp = cfmpc_nlp_opts(s);
+        ocp_qp_xcond_solver_opts *xo = nlp->qp_solver_opts;
+        ocp_qp_hpipm_opts *ho = xo->qp_solver_opts;
+        ho->hpipm_opts->itref_corr_max = io[IO_qp_itref];
+    }
     if (io[IO_regularize] == 1) {
         ocp_nlp_opts *nlp_opts = cfmpc_nlp_opts(s);
         double eps = d[DO_reg_eps];

@@ -13,7 +13,7 @@
 #include "acados/utils/external_function_generic.h"
 #include "acados_c/ocp_nlp_interface.h"
 
-#define CFMPC_GLUE_ABI_VERSION 8
+#define CFMPC_GLUE_ABI_VERSION 9
 #define CFMPC_ERRLEN 512
 
 /* Integer options (Python: SolverOptions -> iopt). */
@@ -34,7 +34,8 @@
     X(print_level)                                                                             \
     X(suppress_stdout)                                                                         \
     X(mask_bounds)         /* 1: infinite sides are masked out of the QP; 0: stand-ins only */ \
-    X(cost_external)       /* 1: EXTERNAL cost, yref and w in the parameters; 0: NLS */
+    X(cost_external)       /* 1: EXTERNAL cost, yref and w in the parameters; 0: NLS */   \
+    X(qp_itref)            /* HPIPM itref_corr_max; -1: the hpipm_mode's own */
 
 /* Floating-point options (Python: SolverOptions -> dopt). */
 #define CFMPC_DBL_OPTIONS(X)                                                                   \
