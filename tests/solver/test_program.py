@@ -108,6 +108,8 @@ def test_bad_programs_are_refused_at_build(toy, cache_dir, scale):
             ([Copy(np.zeros(6)[::2], np.zeros(3))], ["x0"], "must be contiguous"),
             ([Copy(np.frombuffer(bytes(24)), np.zeros(3))], ["x0"], "read-only"),
             (["not a step"], ["x0"], "not a Call, Copy or Check"),
+            ([Check(np.zeros((3, 4))[:, ::2], "m")], ["x0"], "C-contiguous"),
+            ([Check(np.zeros(3, dtype=np.float32), "m")], ["x0"], "C-contiguous float64"),
             ([], ["lam"], "cannot send 'lam'"),
             ([], ["W"], "cannot send 'W'"),
             ([], ["nope"], "cannot send 'nope'"),

@@ -6,7 +6,7 @@ A program is built once from steps on arrays that outlive it (it keeps them aliv
 * :class:`Call` a :class:`~cfmpc.solver.compiled.CompiledFunction` on its input buffers
   into its bound outputs (``bind`` first);
 * :class:`Copy` ``dst[...] = src`` of float64 arrays whose last axis is contiguous, ``src`` of
-  dst's shape or, for a 2-D dst, one row broadcast to every row;
+  dst's shape or, for a 2-D dst, one row broadcast to every row (the two must not overlap);
 * :class:`Check` that an array is finite (the message of the error otherwise).
 
 :meth:`cfmpc.solver.Solver.run_program` runs it: the steps in order, then the sends of
@@ -117,8 +117,12 @@ class TickProgram:
                 self._keep += [step.dst, step.src]
                 self._messages.append(f"copy step {k} failed")
             elif isinstance(step, Check):
-                _, n, _ = _rows(step.buf.reshape(-1), f"step {k}: the checked array")
-                op.op, op.n, op.a = _OP_CHECK, n, step.buf.ctypes.data
+                buf = step.buf
+                if not (isinstance(buf, np.ndarray) and buf.dtype == np.float64
+                        and buf.flags.c_contiguous):
+                    raise SolverError(f"tick program: step {k}: the checked array must be a "
+                                      "C-contiguous float64 array")
+                op.op, op.n, op.a = _OP_CHECK, buf.size, buf.ctypes.data
                 self._keep.append(step.buf)
                 self._messages.append(step.message)
             else:
