@@ -264,9 +264,7 @@ def test_a_non_finite_warm_start_falls_back(robot):
         ctl = Controller(robot, load_config().replace_dotted({"controller.tick_program": on}))
         q, v = robot.q_stand.copy(), np.zeros(robot.nv)
         assert ctl.step(0.0, q, v).ok
-        ctl._plan_u_buf[0] = np.nan  # what the program's warm start reads
-        ctl._plan_u = ctl._plan_u.copy()
-        ctl._plan_u[0] = np.nan  # what the Python path's reads
+        ctl._plan_u[0] = np.nan  # what both paths' warm start reads
         bad = ctl.step(0.01, q, v)
         assert not bad.ok and "finite" in bad.fallback, bad.fallback
         assert ctl.fallbacks == 1

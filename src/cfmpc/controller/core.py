@@ -141,8 +141,11 @@ class Controller:
         self._wrench_at = (np.array(w_idx), np.array(w_row) * 2 + np.array(w_side))
         self._phase_dt = {"x_wb": self.models.dt_wb, "u_wb": self.models.dt_wb,
                           "x_srb": self.models.dt_srb, "u_srb": self.models.dt_srb}
-        # the warm start's u and the plan's (x, q0) the re-chart reads, kept for the program
-        self._plan_u_buf = np.zeros(self.solver.iterate_buffer("u").size)
+        # the last successful plan's concatenated x and u and its q0, written in place (the
+        # tick program reads these arrays)
+        self._plan_x = np.zeros(self.solver.iterate_buffer("x").size)
+        self._plan_u = np.zeros(self.solver.iterate_buffer("u").size)
+        self._plan_q = np.zeros(robot.nq)
         self._program = self._build_program() if cfg.controller.tick_program else None
         self.reset(0.0, robot.q_stand, np.zeros(nv))
 
@@ -164,8 +167,9 @@ class Controller:
         steps += writer_steps
         steps.append(Copy(self.data.x0[nv:], lv))  # x0 = [dq = 0, v]
         it_x, it_u = self.solver.iterate_buffer("x"), self.solver.iterate_buffer("u")
-        steps += [Copy(it_u, self._plan_u_buf), Copy(self._rechart.inputs[2], lq),
-                  Call(self._rechart, "warm_start"),
+        rx, rq0, rq = self._rechart.inputs
+        steps += [Copy(it_u, self._plan_u), Copy(rx, self._plan_x), Copy(rq0, self._plan_q),
+                  Copy(rq, lq), Call(self._rechart, "warm_start"),
                   Check(it_x, f"iterate x needs {it_x.size} finite values (warm start)"),
                   Check(it_u, f"iterate u needs {it_u.size} finite values (warm start)")]
         # the order of Solver.solve's flush: the changed fields sorted, the weights, the iterate
@@ -299,7 +303,6 @@ class Controller:
         the delay estimate; the next solve starts from a standing guess at (q, v) with the
         solver's duals reset."""
         self._plan: tuple[float, np.ndarray, list[np.ndarray], list[np.ndarray]] | None = None
-        self._plan_x = self._plan_u = np.zeros(0)
         self._step_ema: float | None = None
         self._delay = 0.0
         self.failures = self.fallbacks = 0
@@ -364,13 +367,10 @@ class Controller:
         fallback = None
         if ok:
             tau = res.u[0][: self.robot.nj].copy()
-            self._plan_x, self._plan_u = res.x_flat, res.u_flat
-            self._plan = (t, q.copy(), res.x, res.u)
-            if self._program is not None:  # what the program's warm start reads
-                x_in, q_in, _ = self._rechart.inputs
-                np.copyto(x_in, res.x_flat)
-                q_in[...] = q
-                np.copyto(self._plan_u_buf, res.u_flat)
+            np.copyto(self._plan_x, res.x_flat)
+            np.copyto(self._plan_u, res.u_flat)
+            self._plan_q[...] = q
+            self._plan = (t, self._plan_q, res.x, res.u)
             self.failures = 0
         else:
             self.failures += 1

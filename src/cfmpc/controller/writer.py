@@ -210,15 +210,15 @@ class TermWriter:
                 raise SolverError(f"term writer of '{self.problem.name}': the contact columns "
                                   "of a phase's parameters are not one block")
             steps += [Copy(view, params), Copy(view[:, cols], contact)]
-        a0 = data.arrays[self._first_group]
-        for f_lo, f_up, idx in self._first_inactive:
-            a0[f_lo][0, idx] = -np.inf
-            a0[f_up][0, idx] = np.inf
+        self._write_first_inactive(data)
         return steps, self._touched
 
-    def _finish(self, data: ProblemData) -> None:
+    def _write_first_inactive(self, data: ProblemData) -> None:
         a0 = data.arrays[self._first_group]
         for f_lo, f_up, idx in self._first_inactive:
             a0[f_lo][0, idx] = -np.inf
             a0[f_up][0, idx] = np.inf
+
+    def _finish(self, data: ProblemData) -> None:
+        self._write_first_inactive(data)
         data.touch(*self._touched)

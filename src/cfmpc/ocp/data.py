@@ -177,6 +177,11 @@ class ProblemData:
             self.dirty.add("W")
 
     # ------------------------------------------------------------------ flat arrays
+    def has_buffer(self, field: str) -> bool:
+        """Whether :meth:`flat` returns the same array (the data's own buffer) on every call
+        for ``field``, as a holder of its address needs."""
+        return field == "x0" or field in self._flat
+
     def flat(self, field: str) -> np.ndarray:
         """The concatenated per-stage array of a solver field (module docstring); for the
         fields that have one, the buffer behind the phase arrays itself (do not resize); for

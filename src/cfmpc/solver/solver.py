@@ -514,13 +514,16 @@ class Solver:
         rc = self._lib.cfmpc_set_many(self._h(), len(fields), ctypes.addressof(ids),
                                       ctypes.addressof(ptrs), ctypes.addressof(lens),
                                       ctypes.addressof(bad))
+        if rc != 0:
+            self._raise_send_error(rc, fields[bad.value])
+
+    def _raise_send_error(self, rc: int, field: str) -> None:
+        """The error of a failed send of ``field`` (cfmpc_set's code rc)."""
         if rc == -5:
             raise SolverError(f"problem '{self.problem.name}': a full (non-diagonal) weight "
                               "matrix W needs solver.cost_form = 'nls' (the external cost form "
                               "takes the diagonal only)")
-        if rc != 0:
-            raise SolverError(f"problem '{self.problem.name}': setting '{fields[bad.value]}' "
-                              f"failed ({rc})")
+        raise SolverError(f"problem '{self.problem.name}': setting '{field}' failed ({rc})")
 
     def _flush(self) -> None:
         # every changed data field and the pending iterate in one crossing
@@ -572,7 +575,7 @@ class Solver:
                                   f"send '{f}'")
             if f in ("x", "u"):
                 arrays.append(self._next[f])
-            elif f == "x0" or f in self.data._flat:
+            elif self.data.has_buffer(f):
                 arrays.append(self.data.flat(f))
             else:
                 raise SolverError(f"problem '{self.problem.name}': field '{f}' has no flat "
@@ -605,11 +608,7 @@ class Solver:
             raise SolverError(f"problem '{self.problem.name}': tick program: "
                               f"{program.step_error(where[1])}")
         if where[0] == 1:
-            if status == -5:
-                raise SolverError(f"problem '{self.problem.name}': a full (non-diagonal) "
-                                  "weight matrix W needs solver.cost_form = 'nls'")
-            raise SolverError(f"problem '{self.problem.name}': setting "
-                              f"'{program.fields[where[1]]}' failed ({status})")
+            self._raise_send_error(status, program.fields[where[1]])
         return self._result(t0, status, self._stats.tolist(), program.times("")[0])
 
     def _result(self, t0: float, status: int, st: list[float], steps_s: float

@@ -33,14 +33,19 @@ void cfmpc_set_err(char *err, int len, const char *fmt, ...)
     va_end(ap);
 }
 
-/* HPIPM's itref_corr_max as the solver's QPs use it (tests; -1 for a NULL solver). */
-int cfmpc_hpipm_itref(cfmpc_solver *s)
+/* HPIPM's argument behind the solver's QP solver options (PARTIAL_CONDENSING_HPIPM). */
+static struct d_ocp_qp_ipm_arg *hpipm_arg(cfmpc_solver *s)
 {
-    if (!s) return -1;
     ocp_nlp_opts *nlp = cfmpc_nlp_opts(s);
     ocp_qp_xcond_solver_opts *xo = nlp->qp_solver_opts;
     ocp_qp_hpipm_opts *ho = xo->qp_solver_opts;
-    return ho->hpipm_opts->itref_corr_max;
+    return ho->hpipm_opts;
+}
+
+/* HPIPM's itref_corr_max as the solver's QPs use it (tests; -1 for a NULL solver). */
+int cfmpc_hpipm_itref(cfmpc_solver *s)
+{
+    return s ? hpipm_arg(s)->itref_corr_max : -1;
 }
 
 void *cfmpc_nlp_opts(cfmpc_solver *s)
@@ -302,10 +307,7 @@ static void apply_options(cfmpc_solver *s)
     if (io[IO_qp_itref] >= 0) {
         /* iterative refinement of HPIPM's corrector step, which its arg_set does not expose:
          * the mode's preset (BALANCE: 2) is overwritten in the argument itself */
-        ocp_nlp_opts *nlp = cfmpc_nlp_opts(s);
-        ocp_qp_xcond_solver_opts *xo = nlp->qp_solver_opts;
-        ocp_qp_hpipm_opts *ho = xo->qp_solver_opts;
-        ho->hpipm_opts->itref_corr_max = io[IO_qp_itref];
+        hpipm_arg(s)->itref_corr_max = io[IO_qp_itref];
     }
     if (io[IO_regularize] == 1) {
         ocp_nlp_opts *nlp_opts = cfmpc_nlp_opts(s);

@@ -194,6 +194,7 @@ void cfmpc_init_var_delegate(int on);            /* tests: warm start 2 by HPIPM
 
 /* cfmpc_solve.c */
 int cfmpc_solve(cfmpc_solver *s, double *stats);
+double cfmpc_now_s(void); /* monotonic wall clock (s) of the glue's timers */
 int cfmpc_iter_stats(cfmpc_solver *s, double *out, int rows);
 
 /* cfmpc_program.c: one step of a tick program (Python: cfmpc.solver.program._Op).

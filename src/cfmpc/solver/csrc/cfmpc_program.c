@@ -1,18 +1,9 @@
 /* A tick in one crossing: a fixed list of steps (generated functions, strided copies,
  * finiteness checks), then the sends, the solve and the results (cfmpc/solver/program.py
  * builds the list once; every pointer in it stays valid while it exists). */
-#include <math.h>
 #include <string.h>
-#include <time.h>
 
 #include "cfmpc_glue.h"
-
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 static int run_op(const cfmpc_op *op)
 {
@@ -55,9 +46,9 @@ int cfmpc_tick(cfmpc_solver *s, const cfmpc_op *ops, int n_ops, double *op_s, in
     where[0] = 0;
     where[1] = -1;
     for (int k = 0; k < n_ops; k++) {
-        double t0 = now_s();
+        double t0 = cfmpc_now_s();
         int rc = run_op(ops + k);
-        op_s[k] = now_s() - t0;
+        op_s[k] = cfmpc_now_s() - t0;
         if (rc != 0) {
             where[1] = k;
             return rc;

@@ -37,7 +37,7 @@
 #include "cfmpc_glue.h"
 #include "cfmpc_project.h"
 
-static double now_s(void)
+double cfmpc_now_s(void)
 {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -168,10 +168,10 @@ static void driven_begin(cfmpc_solver *s, const nlp_parts *n)
 /* Linearisation at the current iterate: the QP matrices. */
 static void driven_prepare(cfmpc_solver *s, const nlp_parts *n, double *st)
 {
-    double t0 = now_s();
+    double t0 = cfmpc_now_s();
     ocp_nlp_approximate_qp_matrices(n->config, n->dims, s->in, s->out, n->opts, n->mem,
                                     n->work);
-    double t = now_s() - t0;
+    double t = cfmpc_now_s() - t0;
     st[S_time_lin] += t;
     st[S_time_tot] += t;
 }
@@ -199,9 +199,9 @@ static int qp_uncondensed(const nlp_parts *n, double *t_call)
     for (int i = 0; i <= red->dim->N; i++)
         blasfeo_dvecse(red->dim->nu[i] + red->dim->nx[i] + 2 * red->dim->ns[i], 0.0,
                        sol->ux + i, 0);
-    double t0 = now_s();
+    double t0 = cfmpc_now_s();
     d_ocp_qp_ipm_solve(red, sol, ho->hpipm_opts, hm->hpipm_workspace);
-    *t_call = now_s() - t0;
+    *t_call = cfmpc_now_s() - t0;
     int hs = 0;
     d_ocp_qp_ipm_get_status(hm->hpipm_workspace, &hs);
     hm->status = hs;
@@ -224,13 +224,13 @@ static int driven_feedback(cfmpc_solver *s, const nlp_parts *n, double *st, int 
     ocp_nlp_config *c = n->config;
     ocp_nlp_memory *mem = n->mem;
     ocp_qp_xcond_solver_config *qp = c->qp_solver;
-    double t0 = now_s();
+    double t0 = cfmpc_now_s();
     ocp_nlp_embed_initial_value(c, n->dims, s->in, s->out, n->opts, mem, n->work);
     ocp_nlp_approximate_qp_vectors_sqp(c, n->dims, s->in, s->out, n->opts, mem, n->work);
-    double t1 = now_s();
+    double t1 = cfmpc_now_s();
     c->regularize->regularize_hessian(c->regularize, n->dims->regularize, n->opts->regularize,
                                       mem->regularize_mem);
-    double t2 = now_s();
+    double t2 = cfmpc_now_s();
     double t_call = 0.0;
     int status;
     if (s->qp_uncondensed) {
@@ -240,10 +240,10 @@ static int driven_feedback(cfmpc_solver *s, const nlp_parts *n, double *st, int 
                               n->opts->qp_solver_opts, mem->qp_solver_mem, n->work->qp_work);
         qp->memory_get(qp, mem->qp_solver_mem, "time_qp_solver_call", &t_call);
     }
-    double t3 = now_s();
+    double t3 = cfmpc_now_s();
     c->regularize->correct_dual_sol(c->regularize, n->dims->regularize, n->opts->regularize,
                                     mem->regularize_mem);
-    double t4 = now_s();
+    double t4 = cfmpc_now_s();
     qp_info *info = NULL;
     ocp_qp_out_get(mem->qp_out, "qp_info", &info);
     *qp_iter = info ? info->num_iter : 0;
@@ -255,7 +255,7 @@ static int driven_feedback(cfmpc_solver *s, const nlp_parts *n, double *st, int 
     } else {
         status = ACADOS_QP_FAILURE;
     }
-    double t5 = now_s();
+    double t5 = cfmpc_now_s();
     st[S_time_qp] += t3 - t2;
     st[S_time_qp_solver] += t_call;
     st[S_time_reg] += (t2 - t1) + (t4 - t3);
@@ -333,9 +333,9 @@ static int solve_driven(cfmpc_solver *s, double *st)
                                mem->qp_in->RSQrq + i, 0, 0);
         }
         if (io[IO_regularize] == 2) {
-            double t_reg = now_s();
+            double t_reg = cfmpc_now_s();
             int lifted = project_hessians(s, mem);
-            t_reg = now_s() - t_reg; /* counted as solver time, like acados' own PROJECT */
+            t_reg = cfmpc_now_s() - t_reg; /* counted as solver time, like acados' own PROJECT */
             st[S_time_reg] += t_reg;
             st[S_time_tot] += t_reg;
             row[IC_reg_lifted] = lifted;
@@ -456,7 +456,7 @@ static int solve_native(cfmpc_solver *s, double *st)
 int cfmpc_solve(cfmpc_solver *s, double *stats)
 {
     if (!s || !stats) return -1;
-    double t0 = now_s();
+    double t0 = cfmpc_now_s();
     for (int j = 0; j < S_COUNT; j++) stats[j] = 0.0;
     stats[S_res_stat] = stats[S_res_eq] = stats[S_res_ineq] = stats[S_res_comp] = NAN;
     int rc = cfmpc_flush(s);
@@ -482,7 +482,7 @@ int cfmpc_solve(cfmpc_solver *s, double *stats)
         close(saved);
     }
     stats[S_status] = status;
-    stats[S_time_glue] = now_s() - t0;
+    stats[S_time_glue] = cfmpc_now_s() - t0;
     return status;
 }
 
