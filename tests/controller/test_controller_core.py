@@ -268,3 +268,25 @@ def test_a_non_finite_warm_start_falls_back(robot):
         bad = ctl.step(0.01, q, v)
         assert not bad.ok and "finite" in bad.fallback, bad.fallback
         assert ctl.fallbacks == 1
+
+
+def test_a_reset_controller_ticks_as_a_new_one(robot):
+    """reset() forgets everything a run leaves behind (plan, duals, the soft constraints'
+    slack values, integral action): the same states then give a new controller's ticks bit
+    for bit."""
+    cfg = load_config()
+    rng = np.random.default_rng(5)
+    q0 = robot.q_stand.copy()
+    states = []
+    for _ in range(6):
+        q0[:3] += 0.003 * rng.standard_normal(3)
+        states.append((q0.copy(), 0.05 * rng.standard_normal(robot.nv)))
+    used, new = Controller(robot, cfg), Controller(robot, cfg)
+    for k, (q, v) in enumerate(states[::-1]):  # a different run first
+        used.step(0.01 * k, q, v + 0.1)
+    used.reset(0.0, robot.q_stand, np.zeros(robot.nv))
+    for k, (q, v) in enumerate(states):
+        a, b = used.step(0.01 * k, q, v), new.step(0.01 * k, q, v)
+        assert a.ok and b.ok
+        np.testing.assert_array_equal(a.tau, b.tau)
+        np.testing.assert_array_equal(a.stats["qp_iter"], b.stats["qp_iter"])

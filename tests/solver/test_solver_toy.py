@@ -479,3 +479,26 @@ def test_qp_iter_refinement_reaches_hpipm(toy, cache_dir, mode, value, want):
 def test_qp_iter_refinement_is_checked():
     with pytest.raises(CfmpcError, match="qp_iter_refinement"):
         SolverOptions(qp_iter_refinement=-2)
+
+
+def test_a_dual_reset_makes_the_next_solve_a_new_solvers(toy, cache_dir):
+    """After reset_duals a solve from a given iterate is the one a new solver makes: the
+    soft constraint's slack values (sl, su, part of the primal that no iterate setter
+    writes) are zeroed with the multipliers, not carried over from the previous solve."""
+    opts = SolverOptions(**{**TIGHT, "max_iter": 2})
+    x_guess = np.zeros(sum(st.nx for st in toy.stages))
+    with make(toy, opts, cache_dir) as new:
+        new.set_iterate(x_guess)
+        want = new.solve()
+    with make(toy, opts, cache_dir, x0=X0 * 2.0) as used:  # the soft row active
+        used.solve()
+        assert np.abs(used.get("su")).max() > 0.1
+        used.reset_duals()
+        for field in ("sl", "su", "lam", "t", "pi"):
+            assert not used.get(field).any(), field
+        used.data.set_x0(X0)
+        used.set_iterate(x_guess, np.zeros(sum(st.nu for st in toy.stages)))
+        got = used.solve()
+    assert got.status == want.status and got.qp_iter == want.qp_iter
+    np.testing.assert_array_equal(got.x_flat, want.x_flat)
+    np.testing.assert_array_equal(got.u_flat, want.u_flat)

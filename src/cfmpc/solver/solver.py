@@ -456,7 +456,8 @@ class Solver:
         return out
 
     def reset_duals(self) -> None:
-        """Zero the multipliers and slacks (the next QP starts cold from its constraints)."""
+        """Zero the multipliers, the QP slacks and the soft constraints' slack values (sl,
+        su), and reset the QP memory: the next solve from a given iterate is a new solver's."""
         self._lib.cfmpc_reset_duals(self._h())
 
     @property

@@ -44,7 +44,9 @@ double cfmpc_now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* Zeros all multipliers and slacks and resets the QP solver memory (cold start). */
+/* Zeros all multipliers and slacks, the soft constraints' slack values (sl, su: the tail
+ * of each stage's primal ux = [u, x, sl, su], which no iterate setter writes) included, and
+ * resets the QP solver memory (cold start): after it a solve starts as on a new solver. */
 void cfmpc_reset_duals(cfmpc_solver *s)
 {
     if (!s) return;
@@ -54,6 +56,7 @@ void cfmpc_reset_duals(cfmpc_solver *s)
         int ni = 2 * (DIM(s, nbx, i) + DIM(s, nbu, i) + DIM(s, ng, i) + DIM(s, nh, i) + ns);
         blasfeo_dvecse(ni, 0.0, s->out->lam + i, 0);
         blasfeo_dvecse(ni, 0.0, s->out->t + i, 0);
+        if (ns) blasfeo_dvecse(2 * ns, 0.0, s->out->ux + i, DIM(s, nu, i) + DIM(s, nx, i));
     }
     ocp_nlp_solver_reset_qp_memory(s->solver, s->in, s->out);
     s->duals_valid = false;
