@@ -292,7 +292,10 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--log", default=None, help="a cfmpc walk log (folder or log.npz) to replay")
     p.add_argument("--record-duration", type=float, default=2.0,
                    help="without --log: walk this long (s) with the configured controller")
-    p.add_argument("--repeats", type=positive_int, default=1, help="passes over the states")
+    p.add_argument("--repeats", type=positive_int, default=3,
+                   help="passes over the states (a reset between passes: the same problems; "
+                   "one pass over a 2 s recording has 199 timed ticks, its p99 is its "
+                   "second-slowest tick)")
     p.add_argument("--variants", nargs="+", default=None,
                    help="subset of: cascade wb_only_same_n wb_only_same_T")
     p.add_argument("--sqp-iters", type=positive_int, default=None, help="solver.max_iter")
