@@ -52,6 +52,18 @@ def test_report_has_the_distribution_split_and_speedup():
     json.dumps(rep)  # serialisable as written by --json
 
 
+def test_each_pass_leaves_its_cold_start_out():
+    """Every pass starts from a reset controller: each pass's first tick is a cold start
+    (tens of HPIPM iterations) and is left out, so passes time the same warm ticks."""
+    robot = load_robot("heron")
+    states = _standing_states(robot, n=4)
+    one = run_bench(robot, load_config(), states, repeats=1, variants=["cascade"])
+    three = run_bench(robot, load_config(), states, repeats=3, variants=["cascade"])
+    a, b = one["variants"]["cascade"], three["variants"]["cascade"]
+    assert a["ticks"] == len(states.t) - 1 and b["ticks"] == 3 * (len(states.t) - 1)
+    assert b["hpipm_iters"]["per_qp_max"] == a["hpipm_iters"]["per_qp_max"]
+
+
 def test_unknown_variant_and_bad_log(tmp_path, capsys):
     robot = load_robot("heron")
     with pytest.raises(ConfigError, match="unknown variant"):

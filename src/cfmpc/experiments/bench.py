@@ -127,15 +127,15 @@ def bench_variant(robot: Any, cfg: Config, states: RecordedStates, repeats: int 
     qp_iters: list[np.ndarray] = []
     fallbacks = 0
     total, done = repeats * len(states.t), 0
-    for rep in range(repeats):
+    for _ in range(repeats):
         ctl.reset(float(states.t[0]), states.q[0], states.v[0])
         for i, (t, q, v) in enumerate(zip(states.t, states.q, states.v, strict=True)):
             res = ctl.step(float(t), q, v)
             done += 1
             if on_tick is not None:
                 on_tick(done, total)
-            if rep == 0 and i == 0:
-                continue  # cold start
+            if i == 0:
+                continue  # every pass starts cold (reset: no plan, no duals)
             tm = res.timing
             totals.append(res.solve_s)
             split["lin_terms"].append(tm["lin_terms"])
