@@ -71,3 +71,31 @@ def test_unknown_variant_and_bad_log(tmp_path, capsys):
     assert main(["bench", "--log", str(tmp_path / "missing")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("cfmpc bench: error:")
+
+
+def test_wb_part_is_the_cascade_without_its_srb_stages():
+    cfg = load_config()
+    h = cfg.horizon
+    part = variant_configs(cfg)["wb_part"].horizon
+    assert part.n == part.n_wb == h.n_wb and part.n_srb == 0 and part.dt_wb == h.dt_wb
+
+
+def test_interleaved_bench_gives_every_variant_the_same_ticks_and_solutions():
+    """Interleaving changes only when each controller runs: the HPIPM iterations (the
+    solutions) of every variant equal those of the sequential bench."""
+    robot = load_robot("heron")
+    states = _standing_states(robot, n=4)
+    names = ["cascade", "wb_only_same_n", "wb_part"]
+    seq = run_bench(robot, load_config(), states, repeats=2, variants=names)
+    inter = run_bench(robot, load_config(), states, repeats=2, variants=names, interleave=True)
+    assert inter["interleaved"] and not seq["interleaved"]
+    for name in names:
+        a, b = seq["variants"][name], inter["variants"][name]
+        assert a["ticks"] == b["ticks"] == 2 * (len(states.t) - 1)
+        assert a["hpipm_iters"] == b["hpipm_iters"]
+    med = {n: inter["variants"][n]["median_ms"] for n in names}
+    assert inter["srb_part_ms"] == pytest.approx(med["cascade"] - med["wb_part"])
+    assert inter["speedup_vs_wb_only_if_srb_free"] == pytest.approx(
+        med["wb_only_same_n"] / med["wb_part"])
+    text = format_report(inter)
+    assert "interleaved" in text and "srb_part_ms" in text

@@ -285,8 +285,9 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
         "bench",
         help="per-tick controller time on recorded walking states: cascade vs whole-body only",
         description="Replays walking states through the cascade controller and through "
-        "whole-body-only horizons of the same N and of the same length in time; prints the "
-        "per-tick time distribution, its split and the speedups.",
+        "whole-body-only horizons of the same N, of the same length in time and of the "
+        "cascade's WB stages alone; prints the per-tick time distribution, its split, the "
+        "speedups and what the SRB part costs.",
     )
     p.add_argument("--config", default=None, help="TOML config (default configs/paper.toml)")
     p.add_argument("--log", default=None, help="a cfmpc walk log (folder or log.npz) to replay")
@@ -297,7 +298,11 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
                    "one pass over a 2 s recording has 199 timed ticks, its p99 is its "
                    "second-slowest tick)")
     p.add_argument("--variants", nargs="+", default=None,
-                   help="subset of: cascade wb_only_same_n wb_only_same_T")
+                   help="subset of: cascade wb_only_same_n wb_only_same_T wb_part (the "
+                   "cascade's WB stages alone: what a free SRB part would cost)")
+    p.add_argument("--interleave", action="store_true",
+                   help="step every tick through all variants in turn (ratios immune to the "
+                   "machine's drift in speed) instead of one variant after the other")
     p.add_argument("--sqp-iters", type=positive_int, default=None, help="solver.max_iter")
     p.add_argument("--robot", default=None, help="robot name or folder [sim.robot]")
     p.add_argument("--json", default=None, help="write the report as JSON here")
@@ -323,7 +328,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         robot = load_robot(cfg.sim.robot)
         states = (bench.load_states(args.log) if args.log is not None
                   else bench.record_states(robot, cfg, args.record_duration, progress))
-        report = bench.run_bench(robot, cfg, states, args.repeats, args.variants, progress)
+        report = bench.run_bench(robot, cfg, states, args.repeats, args.variants, progress,
+                                  args.interleave)
     except CfmpcError as exc:
         return usage_error("cfmpc bench", exc)
     print(bench.format_report(report))

@@ -1,12 +1,15 @@
 """`cfmpc bench`: per-tick controller time on recorded walking states, cascade vs whole-body only.
 
 The states (t, q, v) of a walk (a `cfmpc walk` log, or a fresh walk recorded with the paper's
-controller) are replayed through each variant's controller, one solver at a time, in tick order
-(so warm starts behave as in closed loop). Variants:
+controller) are replayed through each variant's controller in tick order (so warm starts behave
+as in closed loop). Variants:
 
 * ``cascade``: the configuration as given (paper: N = 10, alpha = 0.5);
 * ``wb_only_same_n``: alpha = 1 with the same N (a shorter horizon in time);
-* ``wb_only_same_T``: alpha = 1 with N = T / dt_wb stages, T the cascade's horizon in time.
+* ``wb_only_same_T``: alpha = 1 with N = T / dt_wb stages, T the cascade's horizon in time;
+* ``wb_part``: alpha = 1 with N = N_wb: the cascade's WB part alone, i.e. the cascade with a free
+  SRB part. The cascade minus it is what the SRB part costs per tick, and WB-only (same N) over
+  it bounds ``speedup_vs_wb_only``.
 
 Per tick the whole ``Controller.step`` is timed (wall clock, s -> reported in ms) and split into:
 ``lin_terms`` (M, n, B, J and SRB inertia at q0 with the M^-1 solves), ``refs_params`` (the
@@ -16,7 +19,9 @@ acados' time_tot), ``python`` (the solver's Python beyond the glue call) and ``o
 controller after the solve); ``outside_acados`` is the tick minus acados' time_tot. The report
 also has each phase's QP dimensions, the HPIPM iterations per QP and the machine (CPU model,
 logical CPUs, load averages before and after: ticks of different CPUs do not compare). The
-first tick of each variant (cold start) is excluded from the statistics.
+first tick of each pass (cold start) is excluded from the statistics. The variants run one
+after the other, or interleaved tick by tick (``interleave``: ratios immune to the machine's
+drift in speed).
 """
 
 from __future__ import annotations
@@ -36,9 +41,9 @@ from cfmpc.config import Config
 from cfmpc.errors import ConfigError
 from cfmpc.progress import NO_PROGRESS, Progress
 
-__all__ = ["RecordedStates", "bench_variant", "stage_dims", "format_report", "load_states",
-           "machine_info", "record_states",
-           "run_bench", "variant_configs", "write_json"]
+__all__ = ["RecordedStates", "bench_variant", "bench_variants", "format_report", "load_states",
+           "machine_info", "record_states", "run_bench", "stage_dims", "variant_configs",
+           "write_json"]
 
 _SPLIT_KEYS = ("lin_terms", "refs_params", "acados_lin", "qp", "reg", "glue", "python", "other")
 
@@ -82,7 +87,7 @@ def record_states(robot: Any, cfg: Config, duration: float,
 
 
 def variant_configs(cfg: Config) -> dict[str, Config]:
-    """The three variants of the module docstring."""
+    """The four variants of the module docstring."""
     h = cfg.horizon
     horizon_s = h.n_wb * h.dt_wb + h.n_srb * h.dt_srb
     n_same_t = max(1, int(round(horizon_s / h.dt_wb)))
@@ -90,6 +95,7 @@ def variant_configs(cfg: Config) -> dict[str, Config]:
         "cascade": cfg,
         "wb_only_same_n": cfg.replace_dotted({"horizon.alpha": 1.0}),
         "wb_only_same_T": cfg.replace_dotted({"horizon.alpha": 1.0, "horizon.n": n_same_t}),
+        "wb_part": cfg.replace_dotted({"horizon.alpha": 1.0, "horizon.n": h.n_wb}),
     }
 
 
@@ -112,64 +118,112 @@ def stage_dims(problem: Any) -> dict[str, dict[str, int]]:
     return out
 
 
+class _Tally:
+    """One variant's per-tick records (s) and, at the end, its statistics."""
+
+    def __init__(self) -> None:
+        self.totals: list[float] = []
+        self.split: dict[str, list[float]] = {k: [] for k in _SPLIT_KEYS}
+        self.outside: list[float] = []
+        self.sqp_iters: list[int] = []
+        self.qp_iters: list[np.ndarray] = []
+        self.fallbacks = 0
+
+    def add(self, res: Any) -> None:
+        """One timed tick (a ControllerResult)."""
+        tm = res.timing
+        self.totals.append(res.solve_s)
+        self.split["lin_terms"].append(tm["lin_terms"])
+        self.split["refs_params"].append(tm["prepare"] - tm["lin_terms"])
+        self.split["acados_lin"].append(tm["solver_lin"])
+        self.split["qp"].append(tm["solver_qp"])
+        self.split["reg"].append(tm["solver_reg"])
+        self.split["glue"].append(tm["solver_glue"])
+        self.split["python"].append(tm["solver_python"])
+        self.split["other"].append(res.solve_s - tm["prepare"] - tm["solver_total"])
+        self.outside.append(res.solve_s - tm["solver_acados"])
+        self.sqp_iters.append(res.sqp_iter)
+        self.qp_iters.append(res.stats["qp_iter"])
+        self.fallbacks += 0 if res.ok else 1
+
+    def summary(self, ctl: Any, cfg: Config) -> dict[str, Any]:
+        """Timing statistics (ms), the split, the QP dimensions and the HPIPM iterations."""
+        h = cfg.horizon
+        out: dict[str, Any] = _stats_ms(self.totals)
+        out["split_median_ms"] = {k: float(np.median(v) * 1e3) for k, v in self.split.items()}
+        out["split_mean_ms"] = {k: float(np.mean(v) * 1e3) for k, v in self.split.items()}
+        out["acados_median_ms"] = float(
+            np.median(np.add.reduce([self.split[k] for k in ("acados_lin", "qp", "reg")]))
+            * 1e3)
+        out["outside_acados_median_ms"] = float(np.median(self.outside) * 1e3)
+        qi = np.array(self.qp_iters)
+        per_qp = qi[np.isfinite(qi)]
+        out["hpipm_iters"] = {
+            "per_qp_median": float(np.median(per_qp)), "per_qp_max": float(per_qp.max()),
+            "per_tick_median": float(np.median(np.nansum(qi, axis=1))),
+            "per_sqp_iter_mean": [float(x) for x in np.nanmean(qi, axis=0)],
+        }
+        out["dims"] = stage_dims(ctl.problem)
+        out.update(ticks=len(self.totals), sqp_iters_mean=statistics.fmean(self.sqp_iters),
+                   fallbacks=self.fallbacks, n=h.n, n_wb=h.n_wb, n_srb=h.n_srb,
+                   horizon_s=h.n_wb * h.dt_wb + h.n_srb * h.dt_srb)
+        return out
+
+
+def bench_variants(robot: Any, cfgs: dict[str, Config], states: RecordedStates,
+                   repeats: int = 1, interleave: bool = False,
+                   on_tick: Callable[[str, int, int], None] | None = None
+                   ) -> dict[str, dict[str, Any]]:
+    """Replay the states through one controller per variant; per variant the statistics of
+    :class:`_Tally`. Sequential (default): one variant's passes after the other's, each
+    controller alone on the CPU. ``interleave``: every tick is stepped by all controllers in
+    turn (the order reversed every tick), so drift in the machine's speed falls on all alike
+    (for ratios; each controller's cache then holds the others' data too). on_tick(name,
+    done, total) after each tick, outside its timing (progress)."""
+    from cfmpc.controller import Controller
+
+    ctls = {name: Controller(robot, cfg) for name, cfg in cfgs.items()}
+    tallies = {name: _Tally() for name in cfgs}
+    total = repeats * len(states.t)
+    done = dict.fromkeys(cfgs, 0)
+
+    def tick(name: str, i: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        res = ctls[name].step(t, q, v)
+        done[name] += 1
+        if on_tick is not None:
+            on_tick(name, done[name], total)
+        if i > 0:  # every pass starts cold (reset: no plan, no duals)
+            tallies[name].add(res)
+
+    ticks = list(enumerate(zip(states.t, states.q, states.v, strict=True)))
+    try:
+        if interleave:
+            names = list(cfgs)
+            for _ in range(repeats):
+                for name in names:
+                    ctls[name].reset(float(states.t[0]), states.q[0], states.v[0])
+                for i, (t, q, v) in ticks:
+                    for name in (names if i % 2 == 0 else names[::-1]):
+                        tick(name, i, float(t), q, v)
+        else:
+            for name in cfgs:
+                for _ in range(repeats):
+                    ctls[name].reset(float(states.t[0]), states.q[0], states.v[0])
+                    for i, (t, q, v) in ticks:
+                        tick(name, i, float(t), q, v)
+        return {name: tallies[name].summary(ctls[name], cfgs[name]) for name in cfgs}
+    finally:
+        for ctl in ctls.values():
+            ctl.solver.close()
+
+
 def bench_variant(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1,
                   on_tick: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """Replay the states through one controller; timing statistics, the per-tick split, the
     QP dimensions and the HPIPM iterations per QP. on_tick(done, total) after each tick,
     outside its timing (progress)."""
-    from cfmpc.controller import Controller
-
-    ctl = Controller(robot, cfg)
-    totals: list[float] = []
-    split: dict[str, list[float]] = {k: [] for k in _SPLIT_KEYS}
-    outside: list[float] = []
-    sqp_iters: list[int] = []
-    qp_iters: list[np.ndarray] = []
-    fallbacks = 0
-    total, done = repeats * len(states.t), 0
-    for _ in range(repeats):
-        ctl.reset(float(states.t[0]), states.q[0], states.v[0])
-        for i, (t, q, v) in enumerate(zip(states.t, states.q, states.v, strict=True)):
-            res = ctl.step(float(t), q, v)
-            done += 1
-            if on_tick is not None:
-                on_tick(done, total)
-            if i == 0:
-                continue  # every pass starts cold (reset: no plan, no duals)
-            tm = res.timing
-            totals.append(res.solve_s)
-            split["lin_terms"].append(tm["lin_terms"])
-            split["refs_params"].append(tm["prepare"] - tm["lin_terms"])
-            split["acados_lin"].append(tm["solver_lin"])
-            split["qp"].append(tm["solver_qp"])
-            split["reg"].append(tm["solver_reg"])
-            split["glue"].append(tm["solver_glue"])
-            split["python"].append(tm["solver_python"])
-            split["other"].append(res.solve_s - tm["prepare"] - tm["solver_total"])
-            outside.append(res.solve_s - tm["solver_acados"])
-            sqp_iters.append(res.sqp_iter)
-            qp_iters.append(res.stats["qp_iter"])
-            fallbacks += 0 if res.ok else 1
-    ctl.solver.close()
-    h = cfg.horizon
-    out: dict[str, Any] = _stats_ms(totals)
-    out["split_median_ms"] = {k: float(np.median(v) * 1e3) for k, v in split.items()}
-    out["split_mean_ms"] = {k: float(np.mean(v) * 1e3) for k, v in split.items()}
-    out["acados_median_ms"] = float(
-        np.median(np.add.reduce([split[k] for k in ("acados_lin", "qp", "reg")])) * 1e3)
-    out["outside_acados_median_ms"] = float(np.median(outside) * 1e3)
-    qi = np.array(qp_iters)
-    per_qp = qi[np.isfinite(qi)]
-    out["hpipm_iters"] = {
-        "per_qp_median": float(np.median(per_qp)), "per_qp_max": float(per_qp.max()),
-        "per_tick_median": float(np.median(np.nansum(qi, axis=1))),
-        "per_sqp_iter_mean": [float(x) for x in np.nanmean(qi, axis=0)],
-    }
-    out["dims"] = stage_dims(ctl.problem)
-    out.update(ticks=len(totals), sqp_iters_mean=statistics.fmean(sqp_iters),
-               fallbacks=fallbacks, n=h.n, n_wb=h.n_wb, n_srb=h.n_srb,
-               horizon_s=h.n_wb * h.dt_wb + h.n_srb * h.dt_srb)
-    return out
+    cb = None if on_tick is None else (lambda _name, done, total: on_tick(done, total))
+    return bench_variants(robot, {"variant": cfg}, states, repeats, on_tick=cb)["variant"]
 
 
 def machine_info() -> dict[str, Any]:
@@ -197,36 +251,59 @@ def _load_avg() -> list[float]:
 
 
 def run_bench(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1,
-              variants: list[str] | None = None, progress: Progress = NO_PROGRESS
-              ) -> dict[str, Any]:
-    """All variants on the same states; ``speedup_vs_wb_only`` = WB-only (same N) median over
-    the cascade median, ``speedup_vs_wb_only_same_T`` likewise for the same horizon length.
-    progress: one bar of ticks per variant."""
+              variants: list[str] | None = None, progress: Progress = NO_PROGRESS,
+              interleave: bool = False) -> dict[str, Any]:
+    """All variants on the same states (:func:`bench_variants`); the ratios of medians:
+    ``speedup_vs_wb_only`` = WB-only (same N) over the cascade, ``speedup_vs_wb_only_same_T``
+    likewise for the same horizon length; ``srb_part_ms`` = the cascade minus its WB part
+    alone, and ``speedup_vs_wb_only_if_srb_free`` = WB-only (same N) over the WB part alone,
+    the speedup a free SRB part would give. progress: one bar of ticks per variant (one for
+    all when interleaved)."""
     cfgs = variant_configs(cfg)
     names = variants or list(cfgs)
     unknown = [n for n in names if n not in cfgs]
     if unknown:
         raise ConfigError(f"bench: unknown variant(s) {unknown}; known: {list(cfgs)}")
-    results = {}
+    chosen = {n: cfgs[n] for n in names}
     machine = machine_info()
-    for name in names:
-        with progress.bar(name, total=repeats * len(states.t), unit="tick") as bar:
-            results[name] = bench_variant(robot, cfgs[name], states, repeats, bar.callback())
+    total = repeats * len(states.t)
+    if interleave:
+        with progress.bar("interleaved", total=total * len(chosen), unit="tick") as bar:
+            cb = bar.callback()
+            done = [0]
+
+            def on_tick(_name: str, _d: int, _t: int) -> None:
+                done[0] += 1
+                cb(done[0], total * len(chosen))
+
+            results = bench_variants(robot, chosen, states, repeats, True, on_tick)
+    else:
+        results = {}
+        for name, c in chosen.items():
+            with progress.bar(name, total=total, unit="tick") as bar:
+                results[name] = bench_variant(robot, c, states, repeats, bar.callback())
     machine["load_avg_after"] = _load_avg()
     out: dict[str, Any] = {"states": states.source, "ticks": int(len(states.t)),
-                           "repeats": repeats, "variants": results, "machine": machine}
-    if "cascade" in results:
-        base = results["cascade"]["median_ms"]
-        if "wb_only_same_n" in results:
-            out["speedup_vs_wb_only"] = results["wb_only_same_n"]["median_ms"] / base
-        if "wb_only_same_T" in results:
-            out["speedup_vs_wb_only_same_T"] = results["wb_only_same_T"]["median_ms"] / base
+                           "repeats": repeats, "interleaved": interleave,
+                           "variants": results, "machine": machine}
+    med = {name: r["median_ms"] for name, r in results.items()}
+    if "cascade" in med:
+        if "wb_only_same_n" in med:
+            out["speedup_vs_wb_only"] = med["wb_only_same_n"] / med["cascade"]
+        if "wb_only_same_T" in med:
+            out["speedup_vs_wb_only_same_T"] = med["wb_only_same_T"] / med["cascade"]
+        if "wb_part" in med:
+            out["srb_part_ms"] = med["cascade"] - med["wb_part"]
+    if "wb_part" in med and "wb_only_same_n" in med:
+        out["speedup_vs_wb_only_if_srb_free"] = med["wb_only_same_n"] / med["wb_part"]
     return out
 
 
 def format_report(report: dict[str, Any]) -> str:
     """A human-readable table of a :func:`run_bench` report."""
-    lines = [f"states: {report['states']} ({report['ticks']} ticks x {report['repeats']})"]
+    mode = ", interleaved" if report.get("interleaved") else ""
+    lines = [f"states: {report['states']} ({report['ticks']} ticks x {report['repeats']}"
+             f"{mode})"]
     m = report.get("machine")
     if m:
         lines.append(f"machine: {m['cpu']}, {m['logical_cpus']} logical CPUs; load "
@@ -246,9 +323,12 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append(f"{name}: outside acados {r['outside_acados_median_ms']:.3f} ms; HPIPM "
                      f"iterations per QP median {hi['per_qp_median']:.0f} max "
                      f"{hi['per_qp_max']:.0f}, per tick {hi['per_tick_median']:.0f}; {dims}")
-    for key in ("speedup_vs_wb_only", "speedup_vs_wb_only_same_T"):
+    for key in ("speedup_vs_wb_only", "speedup_vs_wb_only_same_T",
+                "speedup_vs_wb_only_if_srb_free"):
         if key in report:
             lines.append(f"{key}: {report[key]:.2f}x")
+    if "srb_part_ms" in report:
+        lines.append(f"srb_part_ms (cascade - wb_part, medians): {report['srb_part_ms']:.3f}")
     return "\n".join(lines)
 
 
