@@ -99,3 +99,16 @@ def test_interleaved_bench_gives_every_variant_the_same_ticks_and_solutions():
         med["wb_only_same_n"] / med["wb_part"])
     text = format_report(inter)
     assert "interleaved" in text and "srb_part_ms" in text
+
+
+def test_cli_rejects_an_unknown_variant_before_recording(monkeypatch, capsys):
+    """The variant names are checked before a walk is recorded (seconds of work)."""
+    import cfmpc.experiments.bench as bench
+
+    def no_recording(*_a, **_k):
+        raise AssertionError("a walk was recorded for a bench that cannot run")
+
+    monkeypatch.setattr(bench, "record_states", no_recording)
+    assert main(["bench", "--variants", "cascade", "nope", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown variant(s) ['nope']" in err and "wb_part" in err

@@ -325,6 +325,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if args.robot is not None:
             overrides["sim.robot"] = args.robot
         cfg = load_config(args.config, overrides, overrides_source="command line")
+        bench.check_variants(cfg, args.variants)  # before a walk is recorded
         robot = load_robot(cfg.sim.robot)
         states = (bench.load_states(args.log) if args.log is not None
                   else bench.record_states(robot, cfg, args.record_duration, progress))

@@ -41,9 +41,9 @@ from cfmpc.config import Config
 from cfmpc.errors import ConfigError
 from cfmpc.progress import NO_PROGRESS, Progress
 
-__all__ = ["RecordedStates", "bench_variant", "bench_variants", "format_report", "load_states",
-           "machine_info", "record_states", "run_bench", "stage_dims", "variant_configs",
-           "write_json"]
+__all__ = ["RecordedStates", "bench_variant", "bench_variants", "check_variants",
+           "format_report", "load_states", "machine_info", "record_states", "run_bench",
+           "stage_dims", "variant_configs", "write_json"]
 
 _SPLIT_KEYS = ("lin_terms", "refs_params", "acados_lin", "qp", "reg", "glue", "python", "other")
 
@@ -250,6 +250,16 @@ def _load_avg() -> list[float]:
         return []
 
 
+def check_variants(cfg: Config, variants: list[str] | None) -> list[str]:
+    """The variants to run (None: all); ConfigError naming any unknown one."""
+    known = list(variant_configs(cfg))
+    names = variants or known
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ConfigError(f"bench: unknown variant(s) {unknown}; known: {known}")
+    return names
+
+
 def run_bench(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1,
               variants: list[str] | None = None, progress: Progress = NO_PROGRESS,
               interleave: bool = False) -> dict[str, Any]:
@@ -260,10 +270,7 @@ def run_bench(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1,
     the speedup a free SRB part would give. progress: one bar of ticks per variant (one for
     all when interleaved)."""
     cfgs = variant_configs(cfg)
-    names = variants or list(cfgs)
-    unknown = [n for n in names if n not in cfgs]
-    if unknown:
-        raise ConfigError(f"bench: unknown variant(s) {unknown}; known: {list(cfgs)}")
+    names = check_variants(cfg, variants)
     chosen = {n: cfgs[n] for n in names}
     machine = machine_info()
     total = repeats * len(states.t)
