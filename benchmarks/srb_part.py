@@ -1,8 +1,9 @@
 """What the cascade's SRB part costs, and how much of it its constraint rows are (a script,
 not a test; timing only: the controllers with rows dropped solve a different problem).
 
-Records a walk with the config, then replays its states through, interleaved tick by tick
-(the order reversed every tick, so the machine's drift falls on all alike):
+Records a walk with the config, then replays its states through the controllers below, their
+passes interleaved (pass 1 of each, then pass 2 in the reverse order, ...: the machine's drift
+falls on all alike, and each pass runs one controller alone, its data in the caches):
 
 * ``cascade``: the config as given;
 * ``no_<names>``: the cascade with those SRB constraints left out of the problem (each
@@ -17,7 +18,7 @@ Prints per controller the tick's median and p99, the QP's median, HPIPM iteratio
 the QP's time per HPIPM iteration, the SRB stages' general rows (ng) and the speedup
 wb_only_same_n / controller (tick medians).
 
-    python benchmarks/srb_part.py [--config paper] [--duration 2] [--reps 3] \\
+    python benchmarks/srb_part.py [--config paper] [--duration 2] [--reps 6] \\
         [--drop cone --drop no_slip --drop cone,no_slip,foot_height]
 """
 
@@ -32,7 +33,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="paper")
     ap.add_argument("--duration", type=float, default=2.0, help="recorded walk (s)")
-    ap.add_argument("--reps", type=int, default=3, help="replays of the recording")
+    ap.add_argument("--reps", type=int, default=6, help="passes over the recording")
     ap.add_argument("--drop", action="append", default=None, metavar="NAME[,NAME...]",
                     help="SRB constraints to leave out (repeatable: one controller each; "
                     "default: no_slip; cone; cone,no_slip,foot_height)")
@@ -71,17 +72,16 @@ def main() -> None:
     rec = {k: {"tick": [], "qp": [], "it": []} for k in ctls}
     names = list(ctls)
     for rep in range(args.reps):
-        for c in ctls.values():
-            c.reset(float(st.t[0]), st.q[0], st.v[0])
-        for i, (t, q, v) in enumerate(zip(st.t, st.q, st.v, strict=True)):
-            for k in (names if (i + rep) % 2 == 0 else names[::-1]):
+        for k in (names if rep % 2 == 0 else names[::-1]):
+            ctls[k].reset(float(st.t[0]), st.q[0], st.v[0])
+            for i, (t, q, v) in enumerate(zip(st.t, st.q, st.v, strict=True)):
                 r = ctls[k].step(float(t), q, v)
                 if i == 0:
                     continue  # each pass's cold start
                 rec[k]["tick"].append(r.solve_s)
                 rec[k]["qp"].append(r.timing["solver_qp"])
                 rec[k]["it"].append(float(np.nansum(r.stats["qp_iter"])))
-    print(f"states: {st.source} ({len(st.t)} ticks x {args.reps}, interleaved)")
+    print(f"states: {st.source} ({len(st.t)} ticks x {args.reps}, passes interleaved)")
     print(f"{'controller':36s} {'tick med':>8s} {'p99':>7s} {'QP med':>7s} {'it/tick':>7s} "
           f"{'QP/it':>7s} {'SRB ng':>6s} {'speedup':>7s}")
     ref = float(np.median(rec["wb_only_same_n"]["tick"]))

@@ -301,8 +301,9 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
                    help="subset of: cascade wb_only_same_n wb_only_same_T wb_part (the "
                    "cascade's WB stages alone: what a free SRB part would cost)")
     p.add_argument("--interleave", action="store_true",
-                   help="step every tick through all variants in turn (ratios immune to the "
-                   "machine's drift in speed) instead of one variant after the other")
+                   help="alternate the variants' passes (pass 1 of each, then pass 2 in the "
+                   "reverse order, ...: ratios immune to the machine's drift in speed; use "
+                   "with --repeats 6 or more) instead of one variant after the other")
     p.add_argument("--sqp-iters", type=positive_int, default=None, help="solver.max_iter")
     p.add_argument("--robot", default=None, help="robot name or folder [sim.robot]")
     p.add_argument("--json", default=None, help="write the report as JSON here")

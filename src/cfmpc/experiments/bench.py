@@ -20,8 +20,8 @@ controller after the solve); ``outside_acados`` is the tick minus acados' time_t
 also has each phase's QP dimensions, the HPIPM iterations per QP and the machine (CPU model,
 logical CPUs, load averages before and after: ticks of different CPUs do not compare). The
 first tick of each pass (cold start) is excluded from the statistics. The variants run one
-after the other, or interleaved tick by tick (``interleave``: ratios immune to the machine's
-drift in speed).
+after the other, or with their passes interleaved (``interleave``: ratios immune to the
+machine's drift in speed).
 """
 
 from __future__ import annotations
@@ -175,11 +175,13 @@ def bench_variants(robot: Any, cfgs: dict[str, Config], states: RecordedStates,
                    on_tick: Callable[[str, int, int], None] | None = None
                    ) -> dict[str, dict[str, Any]]:
     """Replay the states through one controller per variant; per variant the statistics of
-    :class:`_Tally`. Sequential (default): one variant's passes after the other's, each
-    controller alone on the CPU. ``interleave``: every tick is stepped by all controllers in
-    turn (the order reversed every tick), so drift in the machine's speed falls on all alike
-    (for ratios; each controller's cache then holds the others' data too). on_tick(name,
-    done, total) after each tick, outside its timing (progress)."""
+    :class:`_Tally`. Sequential (default): one variant's passes after the other's.
+    ``interleave``: the variants' passes alternate (pass 1 of each variant, then pass 2 in
+    the reverse order, ...), so the machine's drift in speed over seconds to minutes falls
+    on all variants alike. Either way a pass runs one controller alone over all ticks, its
+    own data in the caches between its ticks, as in a control loop (alternating single
+    ticks would start each tick after another controller's). on_tick(name, done, total)
+    after each tick, outside its timing (progress)."""
     from cfmpc.controller import Controller
 
     ctls = {name: Controller(robot, cfg) for name, cfg in cfgs.items()}
@@ -199,11 +201,10 @@ def bench_variants(robot: Any, cfgs: dict[str, Config], states: RecordedStates,
     try:
         if interleave:
             names = list(cfgs)
-            for _ in range(repeats):
-                for name in names:
+            for rep in range(repeats):
+                for name in (names if rep % 2 == 0 else names[::-1]):
                     ctls[name].reset(float(states.t[0]), states.q[0], states.v[0])
-                for i, (t, q, v) in ticks:
-                    for name in (names if i % 2 == 0 else names[::-1]):
+                    for i, (t, q, v) in ticks:
                         tick(name, i, float(t), q, v)
         else:
             for name in cfgs:
