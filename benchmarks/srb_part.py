@@ -64,8 +64,9 @@ def main() -> None:
             cascade.SRB_CONSTRAINTS = full
 
     ctls = {"cascade": build([])}
-    for d in drops:
-        ctls["no_" + "+".join(d)] = build(d)
+    dropped = ["no_" + "+".join(d) for d in drops]
+    for name, d in zip(dropped, drops, strict=True):
+        ctls[name] = build(d)
     ctls["wb_part"] = build([], {"horizon.alpha": 1.0, "horizon.n": cfg.horizon.n_wb})
     ctls["wb_only_same_n"] = build([], {"horizon.alpha": 1.0})
     st = record_states(robot, cfg, args.duration)
@@ -94,7 +95,7 @@ def main() -> None:
               f"{srb[0].ng if srb else '-':>6} {ref / np.median(d['tick']):7.2f}")
     base, part = (float(np.median(rec[k]["tick"])) for k in ("cascade", "wb_part"))
     print(f"SRB part (cascade - wb_part, tick medians): {(base - part) * 1e3:.3f} ms")
-    for k in names[1:-2]:
+    for k in dropped:
         saved = base - float(np.median(rec[k]["tick"]))
         print(f"{k}: saves {saved * 1e3:.3f} ms of it ({saved / (base - part):.0%})")
 

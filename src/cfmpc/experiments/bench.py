@@ -181,37 +181,31 @@ def bench_variants(robot: Any, cfgs: dict[str, Config], states: RecordedStates,
     on all variants alike. Either way a pass runs one controller alone over all ticks, its
     own data in the caches between its ticks, as in a control loop (alternating single
     ticks would start each tick after another controller's). on_tick(name, done, total)
-    after each tick, outside its timing (progress)."""
+    after each tick, done and total counting all variants' ticks, outside its timing
+    (progress)."""
     from cfmpc.controller import Controller
 
-    ctls = {name: Controller(robot, cfg) for name, cfg in cfgs.items()}
+    names = list(cfgs)
+    if interleave:
+        passes = [n for rep in range(repeats) for n in (names if rep % 2 == 0 else names[::-1])]
+    else:
+        passes = [n for n in names for _ in range(repeats)]
+    ctls: dict[str, Any] = {}
     tallies = {name: _Tally() for name in cfgs}
-    total = repeats * len(states.t)
-    done = dict.fromkeys(cfgs, 0)
-
-    def tick(name: str, i: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
-        res = ctls[name].step(t, q, v)
-        done[name] += 1
-        if on_tick is not None:
-            on_tick(name, done[name], total)
-        if i > 0:  # every pass starts cold (reset: no plan, no duals)
-            tallies[name].add(res)
-
-    ticks = list(enumerate(zip(states.t, states.q, states.v, strict=True)))
+    total, done = len(passes) * len(states.t), 0
     try:
-        if interleave:
-            names = list(cfgs)
-            for rep in range(repeats):
-                for name in (names if rep % 2 == 0 else names[::-1]):
-                    ctls[name].reset(float(states.t[0]), states.q[0], states.v[0])
-                    for i, (t, q, v) in ticks:
-                        tick(name, i, float(t), q, v)
-        else:
-            for name in cfgs:
-                for _ in range(repeats):
-                    ctls[name].reset(float(states.t[0]), states.q[0], states.v[0])
-                    for i, (t, q, v) in ticks:
-                        tick(name, i, float(t), q, v)
+        for name, cfg in cfgs.items():
+            ctls[name] = Controller(robot, cfg)
+        for name in passes:
+            ctl = ctls[name]
+            ctl.reset(float(states.t[0]), states.q[0], states.v[0])
+            for i, (t, q, v) in enumerate(zip(states.t, states.q, states.v, strict=True)):
+                res = ctl.step(float(t), q, v)
+                done += 1
+                if on_tick is not None:
+                    on_tick(name, done, total)
+                if i > 0:  # every pass starts cold (reset: no plan, no duals)
+                    tallies[name].add(res)
         return {name: tallies[name].summary(ctls[name], cfgs[name]) for name in cfgs}
     finally:
         for ctl in ctls.values():
@@ -274,21 +268,16 @@ def run_bench(robot: Any, cfg: Config, states: RecordedStates, repeats: int = 1,
     names = check_variants(cfg, variants)
     chosen = {n: cfgs[n] for n in names}
     machine = machine_info()
-    total = repeats * len(states.t)
     if interleave:
-        with progress.bar("interleaved", total=total * len(chosen), unit="tick") as bar:
+        total = repeats * len(states.t) * len(chosen)
+        with progress.bar("interleaved", total=total, unit="tick") as bar:
             cb = bar.callback()
-            done = [0]
-
-            def on_tick(_name: str, _d: int, _t: int) -> None:
-                done[0] += 1
-                cb(done[0], total * len(chosen))
-
-            results = bench_variants(robot, chosen, states, repeats, True, on_tick)
+            results = bench_variants(robot, chosen, states, repeats, True,
+                                     lambda _name, done, tot: cb(done, tot))
     else:
         results = {}
         for name, c in chosen.items():
-            with progress.bar(name, total=total, unit="tick") as bar:
+            with progress.bar(name, total=repeats * len(states.t), unit="tick") as bar:
                 results[name] = bench_variant(robot, c, states, repeats, bar.callback())
     machine["load_avg_after"] = _load_avg()
     out: dict[str, Any] = {"states": states.source, "ticks": int(len(states.t)),
