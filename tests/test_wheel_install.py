@@ -56,6 +56,10 @@ def test_wheel_has_the_data_and_no_leftovers(installed):
             assert f"cfmpc/robots/{robot}/{f}" in names
     assert "cfmpc/configs/paper.toml" in names and "cfmpc/configs/fast.toml" in names
     assert "cfmpc/solver/_lib/libcfmpc_acados.so" in names
+    licenses = [n for n in names if n.endswith(".dist-info/licenses/LICENSE")]
+    assert len(licenses) == 1
+    text = zipfile.ZipFile(wheel).read(licenses[0]).decode()
+    assert text == (REPO / "LICENSE").read_text() and "BSD 3-Clause" in text
     bad = [
         n for n in names
         if "__pycache__" in n or n.endswith((".pyc", ".o", ".a")) or "CMakeFiles" in n

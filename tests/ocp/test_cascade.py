@@ -167,7 +167,7 @@ def test_standing_plan_with_ipopt_is_static(setup):
 
 
 @pytest.mark.slow
-def test_default_walk_meets_the_issue_4_acceptance(tmp_path):
+def test_default_walk_stays_up_on_its_feet_at_the_commanded_speed(tmp_path):
     """configs/paper.toml, 5 s at 0.3 m/s: stays up, height within 10 cm of the target at
     every tick, only the feet touch the floor (else the loop reports a fall), speed within
     0.05 m/s over the last 3 s."""

@@ -12,6 +12,7 @@ import os
 import sys
 from collections.abc import Callable
 
+from cfmpc import __version__
 from cfmpc.cli.experiments import (
     add_bench,
     add_plot,
@@ -65,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cfmpc", description="Real-time cascaded-fidelity whole-body MPC for bipeds."
     )
+    parser.add_argument("--version", action="version", version=f"cfmpc {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for add in _SUBCOMMANDS:
         add(sub)
