@@ -11,7 +11,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.cfmpc-installed
 ARGS ?=
 
-.PHONY: setup walk media check-robot test test-fast lint bench clean
+.PHONY: setup walk media results check-robot test test-fast lint bench clean
 
 setup: $(STAMP)
 
@@ -29,6 +29,11 @@ walk: setup
 media: setup
 	$(VENV)/bin/cfmpc walk --out out/walk --no-plots --quiet --video docs/media/walk.gif \
 		--size 640x360 --fps 10 $(ARGS)
+
+# the README's table of figures: reruns the commands behind it into docs/results/ (about
+# 10 min; run it on a quiet machine), then renders the table; ARGS="--table-only" only renders
+results: setup
+	$(PY) benchmarks/results.py $(ARGS)
 
 check-robot: setup
 	$(VENV)/bin/cfmpc check-robot $(ARGS)
