@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from cfmpc.sim import load_log
-from cfmpc.sim.video import LogFrames, VideoOptions, open_writer
+from cfmpc.viz.video import LogFrames, VideoOptions, open_writer
 
 
 def _stats(ms: list[float]) -> str:

@@ -19,6 +19,7 @@ LAYERS: tuple[frozenset[str], ...] = tuple(frozenset(layer) for layer in (
     {"config"},
     {"controller"},
     {"sim"},
+    {"viz"},
     {"experiments"},
     {"cli", "__main__"},
 ))  # fmt: skip

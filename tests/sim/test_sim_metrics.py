@@ -1,4 +1,4 @@
-"""Metrics on synthetic logs with known answers, and PNG plots from a small log."""
+"""Metrics on synthetic logs with known answers."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import pytest
 
 from cfmpc.sim.log import RunLog
 from cfmpc.sim.metrics import summarize
-from cfmpc.sim.plots import PLOTS, plot_run
 
 REQUIRED = {
     "fell", "duration_s", "distance_m", "mean_speed_mps", "velocity_rmse_mps", "height_rmse_m",
@@ -95,13 +94,3 @@ def test_fallen_and_empty_logs(base_cfg):
     empty = synthetic(np.zeros(0), yaw=0.0, height=0.7, t_end=0.0)
     s = summarize(empty, base_cfg)
     assert s["ticks"] == 0 and s["distance_m"] is None and s["solve_ms"]["median"] is None
-
-
-def test_plots_are_written(tmp_path):
-    log = synthetic(np.full(60, 0.2), yaw=0.0, height=0.71, fall_time_s=0.5)
-    paths = plot_run(log, tmp_path / "plots")
-    assert [p.stem for p in paths] == list(PLOTS)
-    assert {"base_height", "forward_velocity", "solve_time", "foot_height"} <= set(PLOTS)
-    assert {"joint_torques", "contact_forces"} <= set(PLOTS)
-    for p in paths:
-        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5000

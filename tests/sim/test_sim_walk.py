@@ -17,7 +17,7 @@ def _stand(robot, cfg):
     return StandController(robot)
 
 
-def test_run_walk_writes_log_summary_and_plots(robot, base_cfg, tmp_path):
+def test_run_walk_writes_log_and_summary(robot, base_cfg, tmp_path):
     res = run_walk(
         short(base_cfg, 0.3),
         out_dir=tmp_path / "run",
@@ -31,7 +31,7 @@ def test_run_walk_writes_log_summary_and_plots(robot, base_cfg, tmp_path):
     assert summary == json.loads((tmp_path / "s.json").read_text())
     assert summary["fell"] is False and summary["ticks"] == 30
     assert summary["duration_s"] == pytest.approx(0.3)
-    assert len(res.plot_paths) == 6 and all(p.exists() for p in res.plot_paths)
+    assert not (res.out_dir / "plots").exists()  # drawn by the command line (cfmpc.viz)
 
 
 def _one_error_line(capsys) -> str:

@@ -263,7 +263,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
             paths = plot_report(load_report(other), out)
         else:
             from cfmpc.sim.log import load_log
-            from cfmpc.sim.plots import plot_run
+            from cfmpc.viz.plots import plot_run
 
             log = load_log(other)
             paths = plot_run(log, out)

@@ -122,8 +122,8 @@ def add_video_args(p: argparse.ArgumentParser, *, spans: bool) -> None:
         p.add_argument("--to", dest="t_to", type=float, metavar="T", help="end (s)")
 
 
-def _video_options(args: argparse.Namespace):  # -> cfmpc.sim.video.VideoOptions
-    from cfmpc.sim.video import VideoOptions, check_output
+def _video_options(args: argparse.Namespace):  # -> cfmpc.viz.video.VideoOptions
+    from cfmpc.viz.video import VideoOptions, check_output
 
     check_output(args.video)
     width, height = VideoOptions.parse_size(args.size)
@@ -141,7 +141,7 @@ def _video_options(args: argparse.Namespace):  # -> cfmpc.sim.video.VideoOptions
 
 def _render_video(log, args: argparse.Namespace, options, robot, progress) -> str:
     """Render the log's video; the line to print."""
-    from cfmpc.sim.video import render_log
+    from cfmpc.viz.video import render_log
 
     with progress.bar("video", unit="frame") as bar:
         stats = render_log(log, args.video, options, robot=robot, on_frame=bar.callback())
@@ -164,9 +164,10 @@ def cmd_walk(args: argparse.Namespace) -> int:
     from cfmpc.robot import load_robot
     from cfmpc.sim import Push, load_controller_factory, run_walk
     from cfmpc.sim.log import check_out_dir
-    from cfmpc.sim.render import gl_backend
-    from cfmpc.sim.viewer import open_interactive_viewer
     from cfmpc.sim.walk import default_out_dir
+    from cfmpc.viz.plots import plot_run
+    from cfmpc.viz.render import gl_backend
+    from cfmpc.viz.viewer import open_interactive_viewer
 
     flags = {k: v for k, v in vars(args).items() if k != "func"}
     try:
@@ -201,9 +202,9 @@ def cmd_walk(args: argparse.Namespace) -> int:
             observers=[viewer] if viewer is not None else [],
             live=viewer,
             json_path=args.json,
-            plots=not args.no_plots,
         )
         bar.close()
+        plot_paths = [] if args.no_plots else plot_run(res.log, res.out_dir / "plots")
         video_line = (
             _render_video(res.log, args, video, robot, progress) if video is not None else None
         )
@@ -249,8 +250,8 @@ def cmd_walk(args: argparse.Namespace) -> int:
     )
     print(f"  log: {res.log_path} (+ {res.meta_path.name})")
     print(f"  summary: {res.summary_path}" + (f", {args.json}" if args.json else ""))
-    if res.plot_paths:
-        print(f"  plots: {res.plot_paths[0].parent}/ ({len(res.plot_paths)} PNG)")
+    if plot_paths:
+        print(f"  plots: {plot_paths[0].parent}/ ({len(plot_paths)} PNG)")
     if video_line is not None:
         print(video_line)
     return 0 if s["outcome"] == "completed" else 1
@@ -278,8 +279,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     """`cfmpc replay LOG --video FILE`: exit 0, or 2 with one line for bad input."""
     from cfmpc.progress import Progress
     from cfmpc.sim.log import load_log
-    from cfmpc.sim.render import gl_backend
-    from cfmpc.sim.video import log_robot
+    from cfmpc.viz.render import gl_backend
+    from cfmpc.viz.video import log_robot
 
     prog = "cfmpc replay"
     try:

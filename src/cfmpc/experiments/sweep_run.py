@@ -49,7 +49,7 @@ PrebuildFn = Callable[[Config], object]
 
 
 def default_walk(cfg: Config, *, out_dir: str | Path | None = None) -> dict[str, Any]:
-    """One closed-loop walk (:func:`cfmpc.sim.walk.run_walk`, no plots) -> its summary.
+    """One closed-loop walk (:func:`cfmpc.sim.walk.run_walk`) -> its summary.
 
     The log goes to ``out_dir`` when given, else to a temporary directory that is removed.
     Adds ``solve_ms["mean"]`` (ms): the mean of the same per-tick step times as the summary's
@@ -60,7 +60,7 @@ def default_walk(cfg: Config, *, out_dir: str | Path | None = None) -> dict[str,
     from cfmpc.sim.walk import run_walk
 
     with tempfile.TemporaryDirectory(prefix="cfmpc-sweep-") as tmp:
-        res = run_walk(cfg, out_dir=out_dir if out_dir is not None else tmp, plots=False)
+        res = run_walk(cfg, out_dir=out_dir if out_dir is not None else tmp)
     summary = dict(res.summary)
     solve = dict(summary.get("solve_ms") or {})
     if solve.get("mean") is None:

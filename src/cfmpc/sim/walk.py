@@ -1,10 +1,11 @@
-"""One walking run end to end: robot -> controller -> simulation -> log, summary, plots.
+"""One walking run end to end: robot -> controller -> simulation -> log and summary.
 
 ``run_walk(cfg, out_dir=...)`` builds the MPC controller through the single factory
 ``cfmpc.controller.make_controller(robot, cfg)`` (imported lazily), unless a
 ``controller_factory`` is passed (tests, baselines). Files written in ``out_dir``:
-``log.npz`` + ``meta.json`` (:mod:`cfmpc.sim.log`), ``summary.json``
-(:func:`cfmpc.sim.metrics.summarize`) and ``plots/*.png``.
+``log.npz`` + ``meta.json`` (:mod:`cfmpc.sim.log`) and ``summary.json``
+(:func:`cfmpc.sim.metrics.summarize`). The plots of ``cfmpc walk``
+(:func:`cfmpc.viz.plots.plot_run`) are drawn by the command line from the result's log.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -57,7 +58,6 @@ class WalkResult:
     log_path: Path
     meta_path: Path
     summary_path: Path
-    plot_paths: list[Path] = field(default_factory=list)
 
 
 def run_walk(
@@ -67,11 +67,10 @@ def run_walk(
     controller_factory: ControllerFactory | None = None,
     robot: Robot | None = None,
     json_path: str | Path | None = None,
-    plots: bool = True,
     command_line: Sequence[str] | None = None,
     **sim_options: Any,
 ) -> WalkResult:
-    """Simulate ``cfg`` and write the log, ``summary.json`` (also to ``json_path``) and plots.
+    """Simulate ``cfg`` and write the log and ``summary.json`` (also to ``json_path``).
 
     robot: default ``load_robot(cfg.sim.robot)``; controller_factory: default
     :func:`load_controller_factory`; sim_options (pushes, callbacks, observers, live, plant,
@@ -100,11 +99,6 @@ def run_walk(
         jp = Path(json_path)
         jp.parent.mkdir(parents=True, exist_ok=True)
         jp.write_text(text)
-    plot_paths: list[Path] = []
-    if plots:
-        from cfmpc.sim.plots import plot_run
-
-        plot_paths = plot_run(log, out / "plots")
     return WalkResult(
         log=log,
         summary=summary,
@@ -112,5 +106,4 @@ def run_walk(
         log_path=out / LOG_FILE,
         meta_path=out / META_FILE,
         summary_path=summary_path,
-        plot_paths=plot_paths,
     )

@@ -34,8 +34,8 @@ from cfmpc.errors import CfmpcError
 from cfmpc.robot import Robot, load_robot
 from cfmpc.sim.log import RunLog
 from cfmpc.sim.metrics import heading_velocity
-from cfmpc.sim.overlay import OverlayStyle, PlanOverlay, draw_plan, status_text
-from cfmpc.sim.render import CameraView, OffscreenRenderer, RenderError, render_model
+from cfmpc.viz.overlay import OverlayStyle, PlanOverlay, draw_plan, status_text
+from cfmpc.viz.render import CameraView, OffscreenRenderer, RenderError, render_model
 
 __all__ = [
     "LEGEND",
@@ -72,7 +72,7 @@ class VideoError(CfmpcError):
 class VideoOptions:
     """fps: frames per second of the file; width, height: pixels; speed: simulated seconds
     per video second; t_from, t_to: simulated time span (s, None = whole run); camera: a
-    preset of :data:`cfmpc.sim.render.CAMERAS` or ``"AZ,EL,DIST"``; overlays: draw the plan,
+    preset of :data:`cfmpc.viz.render.CAMERAS` or ``"AZ,EL,DIST"``; overlays: draw the plan,
     forces and text."""
 
     fps: float = 30.0

@@ -13,7 +13,7 @@ from cfmpc.kinematics import SymbolicKinematics
 from cfmpc.lie import so3_exp
 from cfmpc.sim import load_log
 from cfmpc.sim.metrics import heading_velocity
-from cfmpc.sim.overlay import (
+from cfmpc.viz.overlay import (
     OverlayStyle,
     PlanGeometry,
     PlanOverlay,

@@ -8,14 +8,13 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from sim_helpers import short
 
 from cfmpc.cli import main
 from cfmpc.sim import StandController, load_log, simulate
-from cfmpc.sim import render as render_mod
-from cfmpc.sim.overlay import _contact_runs
-from cfmpc.sim.render import CameraView, RenderError, gl_backend
-from cfmpc.sim.video import LogFrames, VideoError, VideoOptions, frame_ticks, render_log
+from cfmpc.viz import render as render_mod
+from cfmpc.viz.overlay import _contact_runs
+from cfmpc.viz.render import CameraView, RenderError, gl_backend
+from cfmpc.viz.video import LogFrames, VideoError, VideoOptions, frame_ticks, render_log
 
 pytestmark = pytest.mark.slow  # renders videos (software OpenGL)
 
@@ -104,7 +103,7 @@ def test_overlays_are_drawn_at_the_footholds(walk_video):
 
 @pytest.fixture(scope="module")
 def stand_log(robot, base_cfg):
-    return simulate(robot, StandController(robot), short(base_cfg, 0.5))
+    return simulate(robot, StandController(robot), base_cfg.replace_dotted({"sim.duration": 0.5}))
 
 
 def test_frame_times_and_ticks(stand_log):
@@ -202,7 +201,7 @@ def test_gif_of_a_stand_log(stand_log, tmp_path):
 def test_mp4_without_the_video_extra_is_one_clear_error(monkeypatch, tmp_path):
     import sys
 
-    from cfmpc.sim.video import check_output
+    from cfmpc.viz.video import check_output
 
     monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # import fails
     with pytest.raises(VideoError, match=r"pip install 'cfmpc\[video\]'"):

@@ -9,12 +9,11 @@ import math
 import mujoco
 import numpy as np
 import pytest
-from sim_helpers import short
 
 from cfmpc.sim import StandController, simulate
-from cfmpc.sim.keys import KEYS, KeyCommands
 from cfmpc.sim.types import SimError
-from cfmpc.sim.viewer import InteractiveViewer
+from cfmpc.viz.keys import KEYS, KeyCommands
+from cfmpc.viz.viewer import InteractiveViewer
 
 
 def test_keys_change_the_command_within_bounds():
@@ -136,7 +135,7 @@ class FakeWindow:
 
 
 def test_interactive_viewer_drives_the_loop(robot, base_cfg):
-    cfg = short(base_cfg, 0.15)
+    cfg = base_cfg.replace_dotted({"sim.duration": 0.15})
     script = {
         2: [KEYS["up"], KEYS["up"]],        # after tick 1: vx 0.3 -> 0.4 from tick 2
         4: [KEYS["home"], KEYS["enter"]],   # after tick 3: push 60 N at 45 deg from tick 4

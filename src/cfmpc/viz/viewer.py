@@ -2,8 +2,8 @@
 part of its logic.
 
 :class:`ViewerCallback` only shows the state. :class:`InteractiveViewer` adds the plan
-overlays of :mod:`cfmpc.sim.overlay` (in the viewer's ``user_scn``), a text line and the
-keyboard commands of :class:`cfmpc.sim.keys.KeyCommands`, which the loop polls at every tick
+overlays of :mod:`cfmpc.viz.overlay` (in the viewer's ``user_scn``), a text line and the
+keyboard commands of :class:`cfmpc.viz.keys.KeyCommands`, which the loop polls at every tick
 start (velocity commands go to the controller's ``set_command``). While paused, the observer
 keeps the window alive and the simulation waits; none of it is inside the controller's timing.
 """
@@ -21,10 +21,10 @@ import numpy as np
 from cfmpc.config import Config
 from cfmpc.lie import yaw
 from cfmpc.robot import Robot
-from cfmpc.sim.keys import KeyCommands
 from cfmpc.sim.metrics import heading_velocity
-from cfmpc.sim.overlay import OverlayStyle, PlanOverlay, draw_plan, status_text
 from cfmpc.sim.types import LiveCommand, TickInfo
+from cfmpc.viz.keys import KeyCommands
+from cfmpc.viz.overlay import OverlayStyle, PlanOverlay, draw_plan, status_text
 
 __all__ = [
     "display_available",
