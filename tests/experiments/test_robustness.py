@@ -17,8 +17,9 @@ from sweep_fakes import TESTS_DIR
 from cfmpc.cli import main
 from cfmpc.config import load_config
 from cfmpc.experiments import robustness as R
-from cfmpc.experiments import robustness_scenarios, robustness_suites
-from cfmpc.experiments.results import read_rows
+from cfmpc.experiments.robustness import scenarios as robustness_scenarios
+from cfmpc.experiments.robustness import suites as robustness_suites
+from cfmpc.experiments.sweep.results import read_rows
 from cfmpc.gait.schedule import ContactSchedule
 from cfmpc.sim.metrics import tracking
 

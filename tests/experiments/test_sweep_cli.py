@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from cfmpc.cli import main
-from cfmpc.experiments.results import read_rows
+from cfmpc.experiments.sweep.results import read_rows
 
 
 def _err(capsys) -> str:

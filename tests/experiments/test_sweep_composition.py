@@ -11,7 +11,6 @@ from sweep_fakes import InterruptAfter, fake_walk
 
 from cfmpc.cli import main
 from cfmpc.errors import ConfigError
-from cfmpc.experiments.results import aggregate, aggregate_cells, read_rows
 from cfmpc.experiments.sweep import (
     PRESETS,
     SweepInterrupted,
@@ -22,8 +21,10 @@ from cfmpc.experiments.sweep import (
     plan_sweep,
     run_sweep,
 )
-from cfmpc.experiments.sweep_expr import EvaluationError, parse_expr
-from cfmpc.experiments.sweep_plots import plot_map, plot_results
+from cfmpc.experiments.sweep.aggregate import aggregate, aggregate_cells
+from cfmpc.experiments.sweep.expr import EvaluationError, parse_expr
+from cfmpc.experiments.sweep.plots import plot_map, plot_results
+from cfmpc.experiments.sweep.results import read_rows
 
 T_GRID = [round(0.1 * i, 12) for i in range(1, 13)]  # 0.1 .. 1.2 s: 0.1 leaves out every alpha
 

@@ -5,9 +5,10 @@ from __future__ import annotations
 import pytest
 from sweep_fakes import fake_walk
 
-from cfmpc.experiments.results import aggregate, read_rows, swept_keys
 from cfmpc.experiments.sweep import build_base_config, build_spec, run_sweep
-from cfmpc.experiments.sweep_plots import plot_results
+from cfmpc.experiments.sweep.aggregate import aggregate, swept_keys
+from cfmpc.experiments.sweep.plots import plot_results
+from cfmpc.experiments.sweep.results import read_rows
 
 
 @pytest.fixture(scope="module")

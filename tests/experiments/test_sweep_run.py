@@ -16,14 +16,6 @@ import pytest
 import sweep_fakes
 from sweep_fakes import TESTS_DIR, InterruptAfter, crashing_walk, fake_walk, gave_up_walk
 
-from cfmpc.experiments.results import (
-    RESULT_COLUMNS,
-    ResultsError,
-    ResultsWriter,
-    latest_rows,
-    read_rows,
-    row_key,
-)
 from cfmpc.experiments.sweep import (
     SweepInterrupted,
     build_base_config,
@@ -32,7 +24,15 @@ from cfmpc.experiments.sweep import (
     plan_sweep,
     run_sweep,
 )
-from cfmpc.experiments.sweep_run import _HostLedger
+from cfmpc.experiments.sweep.results import (
+    RESULT_COLUMNS,
+    ResultsError,
+    ResultsWriter,
+    latest_rows,
+    read_rows,
+    row_key,
+)
+from cfmpc.experiments.sweep.run import _HostLedger
 
 
 def _setup(grids, repeats=1, **kw):

@@ -21,7 +21,7 @@ __all__ = [
 ]
 
 # ---------------------------------------------------------------------------------------------
-# sweep / plot (bodies in cfmpc.experiments.sweep and cfmpc.experiments.sweep_plots)
+# sweep / plot (bodies in cfmpc.experiments.sweep and cfmpc.experiments.sweep.plots)
 
 
 def add_sweep(sub: argparse._SubParsersAction) -> None:
@@ -242,7 +242,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     try:
         kinds = [_plot_kind(r) for r in args.results]
         if all(k == "results" for k in kinds):
-            from cfmpc.experiments.sweep_plots import cli_plot
+            from cfmpc.experiments.sweep.plots import cli_plot
 
             return cli_plot(args)
         other = next(r for r, k in zip(args.results, kinds, strict=True) if k != "results")

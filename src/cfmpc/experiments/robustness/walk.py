@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 
 from cfmpc.config import Config
-from cfmpc.experiments.robustness_scenarios import rounded
-from cfmpc.experiments.robustness_suites import RobustnessError
+from cfmpc.experiments.robustness.scenarios import rounded
+from cfmpc.experiments.robustness.suites import RobustnessError
 from cfmpc.sim.log import json_safe
 from cfmpc.sim.perturb import perturbation_from_mapping
 from cfmpc.sim.types import LiveCommand, Push

@@ -11,23 +11,23 @@ from pathlib import Path
 from typing import Any
 
 from cfmpc.config import Config, config_hash, to_dict
-from cfmpc.experiments.results import latest_rows, row_key
-from cfmpc.experiments.robustness_markdown import fmt, limit_text, render_markdown
-from cfmpc.experiments.robustness_plots import plot_report
-from cfmpc.experiments.robustness_rounds import (
+from cfmpc.experiments.robustness.markdown import fmt, limit_text, render_markdown
+from cfmpc.experiments.robustness.plots import plot_report
+from cfmpc.experiments.robustness.rounds import (
     bisect_limit,
     bisect_next,
     plan_round,
     push_histories,
     succeeded,
 )
-from cfmpc.experiments.robustness_suites import (
+from cfmpc.experiments.robustness.suites import (
     PUSH_DURATION,
     LevelSet,
     PushSet,
     RobustnessError,
     Suite,
 )
+from cfmpc.experiments.sweep.results import latest_rows, row_key
 from cfmpc.sim.log import json_safe
 from cfmpc.sim.perturb import NOISE_SOURCES, NOMINAL_NOISE
 

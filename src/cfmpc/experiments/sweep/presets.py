@@ -18,8 +18,8 @@
 
 from __future__ import annotations
 
-from cfmpc.experiments.sweep_expr import parse_expr
-from cfmpc.experiments.sweep_spec import Axis, Derived, Link, Require, SweepSpec, frange
+from cfmpc.experiments.sweep.expr import parse_expr
+from cfmpc.experiments.sweep.spec import Axis, Derived, Link, Require, SweepSpec, frange
 
 __all__ = ["PRESETS"]
 

@@ -2,7 +2,7 @@
 
 A :class:`SweepSpec` has axes (a config key and its values, plus keys *linked* to it, e.g.
 ``horizon.dt_srb = 5 * horizon.dt_wb``) whose cartesian product gives the points, and fixed
-overrides. Derived values (:class:`Derived`) are expressions (:mod:`cfmpc.experiments.sweep_expr`)
+overrides. Derived values (:class:`Derived`) are expressions (:mod:`cfmpc.experiments.sweep.expr`)
 of swept values, sweep variables, earlier derived values and the base config, evaluated at every
 point in order, e.g. ``horizon.dt_srb = (T - N_wb*horizon.dt_wb) / N_srb``. A dotted key is a
 config key set in the run config; a name without a dot is a *sweep variable* (``T``, ``N_wb``),
@@ -21,7 +21,7 @@ from collections.abc import Iterator, Mapping
 from typing import Any
 
 from cfmpc.config import Config
-from cfmpc.experiments.sweep_expr import EvaluationError, Expr
+from cfmpc.experiments.sweep.expr import EvaluationError, Expr
 
 __all__ = [
     "Link",

@@ -12,9 +12,9 @@ from typing import Any
 from cfmpc.config import Config, parse_overrides
 from cfmpc.configlib import leaf_type
 from cfmpc.errors import ConfigError
-from cfmpc.experiments.sweep_expr import parse_expr
-from cfmpc.experiments.sweep_presets import PRESETS
-from cfmpc.experiments.sweep_spec import (
+from cfmpc.experiments.sweep.expr import parse_expr
+from cfmpc.experiments.sweep.presets import PRESETS
+from cfmpc.experiments.sweep.spec import (
     Axis,
     Derived,
     Link,

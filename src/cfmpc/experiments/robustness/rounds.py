@@ -10,13 +10,13 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from cfmpc.config import Config, config_hash
-from cfmpc.experiments.results import latest_rows, read_rows, row_key
-from cfmpc.experiments.robustness_scenarios import TaskBuilder, hash_text
-from cfmpc.experiments.robustness_suites import RobustnessError, Suite
-from cfmpc.experiments.robustness_walk import scenario_walk
-from cfmpc.experiments.sweep_driver import run_tasks
-from cfmpc.experiments.sweep_run import default_prebuild
-from cfmpc.experiments.sweep_tasks import RunTask, results_path
+from cfmpc.experiments.robustness.scenarios import TaskBuilder, hash_text
+from cfmpc.experiments.robustness.suites import RobustnessError, Suite
+from cfmpc.experiments.robustness.walk import scenario_walk
+from cfmpc.experiments.sweep.driver import run_tasks
+from cfmpc.experiments.sweep.results import latest_rows, read_rows, row_key
+from cfmpc.experiments.sweep.run import default_prebuild
+from cfmpc.experiments.sweep.tasks import RunTask, results_path
 
 __all__ = [
     "bisect_next",

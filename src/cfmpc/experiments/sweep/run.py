@@ -28,8 +28,8 @@ from typing import Any
 
 from cfmpc.config import Config
 from cfmpc.errors import CfmpcError, ConfigError, one_line
-from cfmpc.experiments.results import REALTIME_STATISTIC, summary_columns
-from cfmpc.experiments.sweep_tasks import RunTask
+from cfmpc.experiments.sweep.results import REALTIME_STATISTIC, summary_columns
+from cfmpc.experiments.sweep.tasks import RunTask
 
 __all__ = [
     "WalkFn",

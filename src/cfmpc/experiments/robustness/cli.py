@@ -1,28 +1,4 @@
-"""Robustness suite: named, parameterised perturbations of the simulated plant, their success
-rates and measured limits (``cfmpc robustness``).
-
-Every scenario is one closed-loop walk of the unchanged controller (its nominal model, the
-config's settings) on a perturbed plant (:class:`cfmpc.sim.perturb.Plant`: everything happens
-in the simulator). A run is a *success* when it completes its duration with only the feet
-touching the ground (and the base within the loop's height band above the ground: outcome
-"completed"). The families and suites: :mod:`~cfmpc.experiments.robustness_suites`.
-
-Stochastic scenarios (noise, link errors) and, when a set runs several seeds, every scenario
-(small seeded initial-state perturbations as in ``cfmpc sweep --repeats``) run over seeds;
-a level succeeds when every seed does. A set's *limit* is its most severe level reached from
-the nominal one with every level in between succeeding.
-
-Runs go through the sweep engine (:func:`cfmpc.experiments.sweep.run_tasks`): one CSV row per
-finished run in ``OUT/results.csv``, resumable (a rerun skips finished runs and continues the
-bisections where they stopped), a local process pool (``jobs``) or Ray (``ray_address``), a
-progress bar per round. The report (:func:`build_report`) goes to ``OUT/report.json``,
-``OUT/report.md`` and ``OUT/plots/*.png``; ``cfmpc plot OUT`` redraws the plots from the JSON.
-
-Modules ``robustness_*``: ``suites`` (the families and suites as data), ``scenarios``
-(scenarios -> runs), ``walk`` (the walk of one scenario), ``rounds`` (running in rounds, the
-push bisection), ``report`` (the report and its files), ``markdown``, ``plots``. This module is
-their public face and the body of ``cfmpc robustness``.
-"""
+"""The body of ``cfmpc robustness``: the suite selected from the flags, its rounds, its report."""
 
 from __future__ import annotations
 
@@ -34,76 +10,15 @@ from typing import Any, TextIO
 
 from cfmpc.config import Config, load_config, parse_overrides
 from cfmpc.errors import ConfigError
-from cfmpc.experiments.results import row_key
-from cfmpc.experiments.robustness_markdown import render_markdown
-from cfmpc.experiments.robustness_plots import plot_report
-from cfmpc.experiments.robustness_report import (
-    REPORT_FILE,
-    REPORT_FORMAT,
-    build_report,
-    load_report,
-    write_report,
-)
-from cfmpc.experiments.robustness_rounds import (
-    bisect_limit,
-    bisect_next,
-    plan_round,
-    result_rows,
-    run_suite,
-)
-from cfmpc.experiments.robustness_scenarios import TERRAIN_START, TERRAIN_START_STEP, push_start
-from cfmpc.experiments.robustness_suites import (
-    COMMAND_GRID,
-    FAMILIES,
-    PHASES,
-    PUSH_AFTER,
-    PUSH_DURATION,
-    PUSH_RECOVERY,
-    SUITES,
-    CommandRun,
-    LevelSet,
-    PushSet,
-    RobustnessError,
-    Suite,
-    select,
-)
-from cfmpc.experiments.robustness_walk import CommandProfile, scenario_walk
-from cfmpc.experiments.sweep_run import load_walk_fn
-from cfmpc.experiments.sweep_tasks import results_path
+from cfmpc.experiments.robustness.report import build_report, load_report, write_report
+from cfmpc.experiments.robustness.rounds import plan_round, result_rows, run_suite
+from cfmpc.experiments.robustness.suites import SUITES, RobustnessError, select
+from cfmpc.experiments.sweep.results import row_key
+from cfmpc.experiments.sweep.run import load_walk_fn
+from cfmpc.experiments.sweep.tasks import results_path
 from cfmpc.sim.log import check_out_dir
 
-__all__ = [
-    "FAMILIES",
-    "PHASES",
-    "PUSH_DURATION",
-    "PUSH_RECOVERY",
-    "PUSH_AFTER",
-    "REPORT_FORMAT",
-    "REPORT_FILE",
-    "SUITES",
-    "COMMAND_GRID",
-    "LevelSet",
-    "PushSet",
-    "CommandRun",
-    "Suite",
-    "RobustnessError",
-    "CommandProfile",
-    "TERRAIN_START",
-    "TERRAIN_START_STEP",
-    "select",
-    "push_start",
-    "bisect_next",
-    "bisect_limit",
-    "scenario_walk",
-    "plan_round",
-    "run_suite",
-    "build_report",
-    "write_report",
-    "render_markdown",
-    "plot_report",
-    "load_report",
-    "cli_robustness",
-]
+__all__ = ["cli_robustness"]
 
 
 def _base_config(args: Any) -> Config:

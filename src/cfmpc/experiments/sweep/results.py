@@ -50,7 +50,8 @@ extra               JSON object of a walk function's own results (the summary's 
 ==================  =========================================================================
 
 A run is identified by :func:`row_key` = (params, repeat, config_hash); a rerun of a sweep skips
-every run whose key is already in the file.
+every run whose key is already in the file. Statistics over the repeats of a setting:
+:mod:`cfmpc.experiments.sweep.aggregate`.
 """
 
 from __future__ import annotations
@@ -61,8 +62,7 @@ import io
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -70,7 +70,6 @@ from cfmpc.errors import CfmpcError, one_line
 
 __all__ = [
     "RESULT_COLUMNS",
-    "METRICS",
     "REALTIME_STATISTIC",
     "ResultsError",
     "ResultsWriter",
@@ -80,10 +79,7 @@ __all__ = [
     "read_rows",
     "done_keys",
     "latest_rows",
-    "swept_keys",
-    "SettingStats",
-    "aggregate",
-    "aggregate_cells",
+    "finite_number",
 ]
 
 #: Every column of a results file, in file order.
@@ -124,14 +120,6 @@ RESULT_COLUMNS: tuple[str, ...] = (
     "wall_s",
     "finished_at",
     "extra",
-)
-
-#: Plotted metrics: column and axis label (units), in panel order (paper Figs. 2-4).
-METRICS: tuple[tuple[str, str], ...] = (
-    ("solve_ms_mean", "solve time (ms)"),
-    ("nlp_cost_mean", "NLP cost (-)"),
-    ("height_rmse_m", "height error (m)"),
-    ("velocity_rmse_mps", "velocity error (m/s)"),
 )
 
 #: The solve-time statistic compared with the control period for ``realtime_capable``.
@@ -181,7 +169,8 @@ def row_key(row: Mapping[str, Any]) -> tuple[str, int, str]:
     return text, int(repeat) if repeat is not None else -1, str(row.get("config_hash") or "")
 
 
-def _number(value: Any) -> float | None:
+def finite_number(value: Any) -> float | None:
+    """A finite float of a cell (a number or its text), else None (bools are not numbers)."""
     if value is None or isinstance(value, bool):
         return None
     try:
@@ -202,24 +191,24 @@ def summary_columns(summary: Mapping[str, Any]) -> dict[str, Any]:
     if not isinstance(solve, Mapping):
         solve = {}
     fell = summary.get("fell")
-    fallbacks = _number(summary.get("fallbacks"))
+    fallbacks = finite_number(summary.get("fallbacks"))
     reason = summary.get("fall_reason")
     return {
         "fell": None if fell is None else bool(fell),
-        "fall_time_s": _number(summary.get("fall_time_s")),
+        "fall_time_s": finite_number(summary.get("fall_time_s")),
         "fall_reason": None if reason is None else one_line(str(reason), 500),
-        "duration_s": _number(summary.get("duration_s")),
-        "distance_m": _number(summary.get("distance_m")),
-        "mean_speed_mps": _number(summary.get("mean_speed_mps")),
-        "solve_ms_mean": _number(solve.get("mean", summary.get("solve_ms_mean"))),
-        "solve_ms_median": _number(solve.get("median")),
-        "solve_ms_p95": _number(solve.get("p95")),
-        "solve_ms_max": _number(solve.get("max")),
-        "realtime_factor": _number(summary.get("realtime_factor")),
-        "sqp_iters_mean": _number(summary.get("sqp_iters_mean")),
-        "nlp_cost_mean": _number(summary.get("nlp_cost_mean")),
-        "height_rmse_m": _number(summary.get("height_rmse_m")),
-        "velocity_rmse_mps": _number(summary.get("velocity_rmse_mps")),
+        "duration_s": finite_number(summary.get("duration_s")),
+        "distance_m": finite_number(summary.get("distance_m")),
+        "mean_speed_mps": finite_number(summary.get("mean_speed_mps")),
+        "solve_ms_mean": finite_number(solve.get("mean", summary.get("solve_ms_mean"))),
+        "solve_ms_median": finite_number(solve.get("median")),
+        "solve_ms_p95": finite_number(solve.get("p95")),
+        "solve_ms_max": finite_number(solve.get("max")),
+        "realtime_factor": finite_number(summary.get("realtime_factor")),
+        "sqp_iters_mean": finite_number(summary.get("sqp_iters_mean")),
+        "nlp_cost_mean": finite_number(summary.get("nlp_cost_mean")),
+        "height_rmse_m": finite_number(summary.get("height_rmse_m")),
+        "velocity_rmse_mps": finite_number(summary.get("velocity_rmse_mps")),
         "fallbacks": None if fallbacks is None else int(fallbacks),
         "extra": dict(extra) if isinstance(extra := summary.get("extra"), Mapping) else None,
     }
@@ -397,131 +386,3 @@ def latest_rows(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
         out.pop(key, None)
         out[key] = dict(r)
     return list(out.values())
-
-
-def _axes(row: Mapping[str, Any]) -> list[str]:
-    return [a for a in str(row.get("axes") or "").split(";") if a]
-
-
-def swept_keys(rows: Iterable[Mapping[str, Any]]) -> list[str]:
-    """The swept keys (``axes``) present in the rows, in first-seen order."""
-    keys: dict[str, None] = {}
-    for r in rows:
-        for a in _axes(r):
-            keys.setdefault(a, None)
-    return list(keys)
-
-
-# --------------------------------------------------------------------------------------------
-# Aggregation over repeats
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass
-class SettingStats:
-    """One setting of one swept key: statistics over its repeats.
-
-    ``series`` names the other swept values (and the fixed config when files mix several);
-    ``mean`` / ``std`` per metric column over the runs that did not crash (sample std, 0 for a
-    single run; ``None`` without data); ``realtime_capable``: mean over repeats of
-    ``solve_ms_mean`` < ``period_ms``; ``shared_max``: largest ``shared_workers`` marker of
-    its runs; ``fell``: any repeat fell (or its controller gave up).
-    Rows with ``status = error`` are counted in ``n_error``, rows with ``status = invalid``
-    (points left out, never run) in ``n_invalid`` with their reasons in ``invalid``; neither
-    enters the statistics.
-    """
-
-    key: str
-    x: float
-    series: str
-    n: int = 0
-    n_error: int = 0
-    n_fell: int = 0
-    n_invalid: int = 0
-    period_ms: float | None = None
-    shared_max: int | None = None
-    mean: dict[str, float | None] = field(default_factory=dict)
-    std: dict[str, float | None] = field(default_factory=dict)
-    errors: list[str] = field(default_factory=list)
-    invalid: list[str] = field(default_factory=list)
-
-    @property
-    def fell(self) -> bool:
-        """Any repeat of this setting fell."""
-        return self.n_fell > 0
-
-    @property
-    def realtime_capable(self) -> bool:
-        """Mean solve time over repeats below the control period."""
-        solve = self.mean.get("solve_ms_mean")
-        return solve is not None and self.period_ms is not None and solve < self.period_ms
-
-
-def _stats(values: Sequence[float]) -> tuple[float | None, float | None]:
-    if not values:
-        return None, None
-    n = len(values)
-    mean = sum(values) / n
-    if n == 1:
-        return mean, 0.0
-    var = sum((v - mean) ** 2 for v in values) / (n - 1)
-    return mean, math.sqrt(var)
-
-
-def _setting(key: str, x: float, series: str, group: Sequence[Mapping[str, Any]]) -> SettingStats:
-    """The statistics of one setting's rows."""
-    st = SettingStats(key=key, x=x, series=series)
-    good = [r for r in group if r.get("status") not in ("error", "invalid")]
-    st.n = len(good)
-    st.n_error = sum(1 for r in group if r.get("status") == "error")
-    st.n_invalid = sum(1 for r in group if r.get("status") == "invalid")
-    st.n_fell = sum(1 for r in good if r.get("fell") or r.get("status") == "failed")
-    st.errors = [str(r.get("error")) for r in group if r.get("status") == "error"]
-    st.invalid = [str(r.get("error")) for r in group if r.get("status") == "invalid"]
-    periods = [p for p in (_number(r.get("control_period_ms")) for r in group) if p]
-    st.period_ms = periods[0] if periods else None
-    shared = [int(r["shared_workers"]) for r in good if r.get("shared_workers")]
-    st.shared_max = max(shared) if shared else None
-    for col, _ in METRICS:
-        vals = [v for v in (_number(r.get(col)) for r in good) if v is not None]
-        st.mean[col], st.std[col] = _stats(vals)
-    return st
-
-
-def aggregate(rows: Iterable[Mapping[str, Any]], key: str) -> list[SettingStats]:
-    """Statistics per (series, value of ``key``) over the rows that swept ``key``.
-
-    Rows are first reduced with :func:`latest_rows`. A series is a combination of the other
-    swept values, plus the sweep name when several sweeps swept ``key`` and the fixed config
-    when several differ. Sorted by series, then value.
-    """
-    rows = [r for r in latest_rows(rows) if key in _axes(r)]
-    bases = {r.get("base_hash") for r in rows}
-    sweeps = {r.get("sweep") for r in rows}
-    groups: dict[tuple[str, float], list[dict[str, Any]]] = {}
-    for r in rows:
-        params = r.get("params") or {}
-        x = _number(params.get(key))
-        if x is None:
-            continue
-        others = [f"{a}={params.get(a)}" for a in _axes(r) if a != key]
-        if len(sweeps) > 1:
-            others.insert(0, str(r.get("sweep") or ""))
-        if len(bases) > 1:
-            others.append(f"config {str(r.get('base_hash') or '')[:8]}")
-        groups.setdefault((", ".join(others), x), []).append(r)
-    return [_setting(key, x, series, group) for (series, x), group in sorted(groups.items())]
-
-
-def aggregate_cells(
-    rows: Iterable[Mapping[str, Any]], x_key: str, y_key: str
-) -> dict[tuple[float, float], SettingStats]:
-    """Statistics per (value of ``x_key``, value of ``y_key``) over the rows whose ``params``
-    hold both (swept, variable or derived values), for 2-D maps; latest rows only."""
-    groups: dict[tuple[float, float], list[dict[str, Any]]] = {}
-    for r in latest_rows(rows):
-        params = r.get("params") or {}
-        x, y = _number(params.get(x_key)), _number(params.get(y_key))
-        if x is not None and y is not None:
-            groups.setdefault((x, y), []).append(r)
-    return {xy: _setting(x_key, xy[0], f"{y_key}={xy[1]:g}", g) for xy, g in groups.items()}

@@ -15,8 +15,8 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TextIO
 
 from cfmpc.errors import CfmpcError
-from cfmpc.experiments.sweep_run import WalkFn, error_text, execute_run, make_row
-from cfmpc.experiments.sweep_tasks import RunTask
+from cfmpc.experiments.sweep.run import WalkFn, error_text, execute_run, make_row
+from cfmpc.experiments.sweep.tasks import RunTask
 from cfmpc.progress import Progress
 
 __all__ = ["RunProgress", "OnResult", "run_inline", "run_pool", "run_ray"]

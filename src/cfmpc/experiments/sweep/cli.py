@@ -1,22 +1,4 @@
-"""Parameter sweeps of closed-loop walks: the paper's experiments (Sec. III, Figs. 2-4) and grids.
-
-A sweep is a :class:`SweepSpec` (:mod:`~cfmpc.experiments.sweep_spec`): axes whose cartesian
-product gives the points, fixed overrides, derived values and conditions; a preset
-(:data:`PRESETS`, :mod:`~cfmpc.experiments.sweep_presets`) or one built from the command line
-(:func:`build_spec`, :mod:`~cfmpc.experiments.sweep_parse`). Every point runs ``repeats`` times
-with ``sim.seed = base seed + repeat`` and, when ``repeats > 1``, small seeded initial-state
-perturbations (:data:`DEFAULT_INIT_Q_STD` rad, :data:`DEFAULT_INIT_V_STD` m/s unless the config
-or ``--set`` gives them) for error bars (:mod:`~cfmpc.experiments.sweep_tasks`)::
-
-    spec = build_spec("alpha")                                   # or grids=["solver.max_iter=1:5"]
-    base = build_base_config(spec, config="paper", repeats=3)
-    report = run_sweep(spec, base, "sweeps/alpha", repeats=3, jobs=2)
-
-Each run is one walk (:mod:`~cfmpc.experiments.sweep_run`), run inline, in a process pool or on
-Ray (:mod:`~cfmpc.experiments.sweep_engines`), one row per finished run in a resumable results
-file (:mod:`~cfmpc.experiments.sweep_driver`). This module is the public face of all of them
-and the body of ``cfmpc sweep``.
-"""
+"""The body of ``cfmpc sweep``: the presets' list, the dry run, the run and its table."""
 
 from __future__ import annotations
 
@@ -26,75 +8,22 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from cfmpc.config import config_hash
-from cfmpc.experiments.results import aggregate, latest_rows, read_rows, row_key
-from cfmpc.experiments.sweep_driver import (
-    SweepInterrupted,
-    SweepReport,
-    plan_sweep,
-    run_sweep,
-    run_tasks,
-)
-from cfmpc.experiments.sweep_parse import build_spec, parse_derived, parse_grid, parse_link
-from cfmpc.experiments.sweep_presets import PRESETS
-from cfmpc.experiments.sweep_run import (
-    PrebuildFn,
-    WalkFn,
-    default_prebuild,
-    default_walk,
-    execute_run,
-    load_walk_fn,
-)
-from cfmpc.experiments.sweep_spec import Axis, Derived, LeftOut, Link, Require, SweepSpec
-from cfmpc.experiments.sweep_tasks import (
-    DEFAULT_INIT_Q_STD,
-    DEFAULT_INIT_V_STD,
-    RESULTS_FILE,
-    RunTask,
+from cfmpc.experiments.sweep.aggregate import aggregate
+from cfmpc.experiments.sweep.driver import plan_sweep, run_sweep
+from cfmpc.experiments.sweep.parse import build_spec
+from cfmpc.experiments.sweep.presets import PRESETS
+from cfmpc.experiments.sweep.results import latest_rows, read_rows, row_key
+from cfmpc.experiments.sweep.run import load_walk_fn
+from cfmpc.experiments.sweep.spec import LeftOut
+from cfmpc.experiments.sweep.tasks import (
     build_base_config,
-    default_jobs,
     expand_runs,
     left_out_points,
     left_out_row,
-    problem_key,
     results_path,
 )
 
-__all__ = [
-    "DEFAULT_INIT_Q_STD",
-    "DEFAULT_INIT_V_STD",
-    "RESULTS_FILE",
-    "PRESETS",
-    "Link",
-    "Axis",
-    "Derived",
-    "Require",
-    "LeftOut",
-    "SweepSpec",
-    "RunTask",
-    "SweepReport",
-    "SweepInterrupted",
-    "WalkFn",
-    "PrebuildFn",
-    "parse_grid",
-    "parse_link",
-    "parse_derived",
-    "left_out_points",
-    "build_spec",
-    "build_base_config",
-    "expand_runs",
-    "problem_key",
-    "results_path",
-    "default_jobs",
-    "default_walk",
-    "default_prebuild",
-    "load_walk_fn",
-    "execute_run",
-    "plan_sweep",
-    "run_sweep",
-    "run_tasks",
-    "describe_presets",
-    "cli_sweep",
-]
+__all__ = ["describe_presets", "cli_sweep"]
 
 
 def describe_presets() -> str:

@@ -15,8 +15,8 @@ from typing import Any
 
 from cfmpc.config import Config, config_hash, from_mapping, load_config, parse_overrides, to_dict
 from cfmpc.errors import ConfigError, one_line
-from cfmpc.experiments.results import canonical_params
-from cfmpc.experiments.sweep_spec import LeftOut, SweepSpec, is_variable
+from cfmpc.experiments.sweep.results import canonical_params
+from cfmpc.experiments.sweep.spec import LeftOut, SweepSpec, is_variable
 
 __all__ = [
     "DEFAULT_INIT_Q_STD",

@@ -1,11 +1,11 @@
 """Running a sweep's runs into its results file: the pending runs, the engine, the prebuild.
 
-The parent process is the only writer of the results CSV (:mod:`cfmpc.experiments.results`):
+The parent process is the only writer of the results CSV (:mod:`cfmpc.experiments.sweep.results`):
 one row per finished run, flushed and fsync'd at once, so an interrupted sweep loses no
 finished run and a rerun of the same command skips every run already in the file.
 
-Before fanning out to an engine (:mod:`cfmpc.experiments.sweep_engines`), each distinct compiled
-problem (:func:`~cfmpc.experiments.sweep_tasks.problem_key`) is built once in the parent by
+Before fanning out to an engine (:mod:`cfmpc.experiments.sweep.engines`), each distinct compiled
+problem (:func:`~cfmpc.experiments.sweep.tasks.problem_key`) is built once in the parent by
 ``prebuild`` so that workers only load it from the solver cache, whose directory is handed to
 every run as ``CFMPC_CACHE_DIR``. On a multi-node Ray cluster give a cache directory on a shared
 file system; otherwise every node compiles each problem once itself (the cache is safe under
@@ -26,11 +26,11 @@ from typing import Any, Literal, TextIO
 
 from cfmpc.config import Config, config_hash, to_toml
 from cfmpc.errors import CfmpcError, ConfigError
-from cfmpc.experiments.results import ResultsWriter, done_keys, read_rows, row_key
-from cfmpc.experiments.sweep_engines import RunProgress, run_inline, run_pool, run_ray
-from cfmpc.experiments.sweep_run import PrebuildFn, WalkFn, default_prebuild, error_text
-from cfmpc.experiments.sweep_spec import LeftOut, SweepSpec
-from cfmpc.experiments.sweep_tasks import (
+from cfmpc.experiments.sweep.engines import RunProgress, run_inline, run_pool, run_ray
+from cfmpc.experiments.sweep.results import ResultsWriter, done_keys, read_rows, row_key
+from cfmpc.experiments.sweep.run import PrebuildFn, WalkFn, default_prebuild, error_text
+from cfmpc.experiments.sweep.spec import LeftOut, SweepSpec
+from cfmpc.experiments.sweep.tasks import (
     RunTask,
     default_jobs,
     expand_runs,
@@ -134,7 +134,7 @@ def run_sweep(
     """Run every missing run of the sweep and append one row per finished run to the results.
 
     out: results CSV or directory (``results.csv`` inside); walk_fn: ``cfg -> summary`` (default
-    :func:`~cfmpc.experiments.sweep_run.default_walk`; it must be importable in workers: a
+    :func:`~cfmpc.experiments.sweep.run.default_walk`; it must be importable in workers: a
     module-level function); prebuild: called once per distinct problem before fanning out
     (``"auto"``: :func:`default_prebuild` with the default walk, none with an injected one;
     skipped with ``jobs = 1``); jobs: workers (default: cores); ray_address: run as Ray tasks

@@ -1,7 +1,7 @@
 """Scenarios -> runs: the perturbation of a level, the start of a push at a gait phase, and
-the sweep engine's :class:`~cfmpc.experiments.sweep_tasks.RunTask` of every scenario
+the sweep engine's :class:`~cfmpc.experiments.sweep.tasks.RunTask` of every scenario
 (:class:`TaskBuilder`), its ``scenario`` the plain data that
-:func:`~cfmpc.experiments.robustness_walk.scenario_walk` plays."""
+:func:`~cfmpc.experiments.robustness.walk.scenario_walk` plays."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import math
 from typing import Any
 
 from cfmpc.config import Config, config_hash, to_dict
-from cfmpc.experiments.robustness_suites import (
+from cfmpc.experiments.robustness.suites import (
     PHASES,
     PUSH_AFTER,
     PUSH_DURATION,
@@ -19,7 +19,7 @@ from cfmpc.experiments.robustness_suites import (
     RobustnessError,
     Suite,
 )
-from cfmpc.experiments.sweep_tasks import (
+from cfmpc.experiments.sweep.tasks import (
     DEFAULT_INIT_Q_STD,
     DEFAULT_INIT_V_STD,
     RunTask,

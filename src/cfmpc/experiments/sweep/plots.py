@@ -26,16 +26,14 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-from cfmpc.experiments.results import (
+from cfmpc.experiments.sweep.aggregate import (
     METRICS,
-    ResultsError,
     SettingStats,
     aggregate,
     aggregate_cells,
-    latest_rows,
-    read_rows,
     swept_keys,
 )
+from cfmpc.experiments.sweep.results import ResultsError, latest_rows, read_rows
 
 __all__ = ["AXIS_LABELS", "plot_results", "plot_key", "plot_map", "cli_plot"]
 
