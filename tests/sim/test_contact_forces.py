@@ -3,7 +3,7 @@
 import mujoco
 import numpy as np
 
-from cfmpc.sim.loop import foot_contact_forces
+from cfmpc.sim.state import foot_contact_forces
 
 # two "feet" (boxes) of 2 kg and 3 kg on a floor, and a 1 kg box on top of the second
 _XML = """

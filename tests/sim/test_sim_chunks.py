@@ -15,7 +15,7 @@ from sim_helpers import short
 
 from cfmpc.cli import main
 from cfmpc.sim import LogError, StandController, load_log, simulate
-from cfmpc.sim.log import CHUNK_DIR, LOG_FILE, META_FILE
+from cfmpc.sim.logfile import CHUNK_DIR, LOG_FILE, META_FILE
 
 
 def test_chunks_appear_while_running_and_give_way_to_the_final_log(robot, base_cfg, tmp_path):

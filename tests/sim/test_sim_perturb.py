@@ -16,11 +16,11 @@ from cfmpc.sim.perturb import (
     NOISE_SOURCES,
     NOMINAL_NOISE,
     Perturbation,
-    Plant,
     SensorNoise,
     Terrain,
     perturbation_from_mapping,
 )
+from cfmpc.sim.plant import Plant
 
 
 def _plant(robot, **kw) -> Plant:

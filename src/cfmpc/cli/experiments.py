@@ -111,7 +111,7 @@ def add_sweep(sub: argparse._SubParsersAction) -> None:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """`cfmpc sweep [PRESET] [--grid ...]`: exit 0 / 1 (crashed runs) / 2 (usage) / 130."""
     from cfmpc.experiments.sweep import SweepInterrupted, cli_sweep
-    from cfmpc.sim.log import check_out_dir
+    from cfmpc.sim.logfile import check_out_dir
 
     try:
         if args.out and not (args.list or args.dry_run):
@@ -219,7 +219,7 @@ def add_plot(sub: argparse._SubParsersAction) -> None:
 
 def _plot_kind(path: str) -> str:
     from cfmpc.experiments.robustness import REPORT_FILE
-    from cfmpc.sim.log import CHUNK_DIR, LOG_FILE
+    from cfmpc.sim.logfile import CHUNK_DIR, LOG_FILE
 
     p = Path(path)
     if p.is_dir():
@@ -262,7 +262,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
             paths = plot_report(load_report(other), out)
         else:
-            from cfmpc.sim.log import load_log
+            from cfmpc.sim.logfile import load_log
             from cfmpc.viz.plots import plot_run
 
             log = load_log(other)

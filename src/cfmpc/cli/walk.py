@@ -163,7 +163,7 @@ def cmd_walk(args: argparse.Namespace) -> int:
     from cfmpc.progress import Progress
     from cfmpc.robot import load_robot
     from cfmpc.sim import Push, load_controller_factory, run_walk
-    from cfmpc.sim.log import check_out_dir
+    from cfmpc.sim.logfile import check_out_dir
     from cfmpc.sim.walk import default_out_dir
     from cfmpc.viz.plots import plot_run
     from cfmpc.viz.render import gl_backend
@@ -278,7 +278,7 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
 def cmd_replay(args: argparse.Namespace) -> int:
     """`cfmpc replay LOG --video FILE`: exit 0, or 2 with one line for bad input."""
     from cfmpc.progress import Progress
-    from cfmpc.sim.log import load_log
+    from cfmpc.sim.logfile import load_log
     from cfmpc.viz.render import gl_backend
     from cfmpc.viz.video import log_robot
 

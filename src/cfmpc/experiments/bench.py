@@ -60,7 +60,7 @@ class RecordedStates:
 
 def load_states(path: str | Path) -> RecordedStates:
     """States of a `cfmpc walk` log (its folder or log.npz)."""
-    from cfmpc.sim.log import load_log
+    from cfmpc.sim.logfile import load_log
 
     log = load_log(path)
     n = int(log.n_ticks)

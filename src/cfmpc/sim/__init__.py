@@ -9,16 +9,13 @@
 """
 
 from cfmpc.sim.baseline import StandController, ZeroTorqueController
-from cfmpc.sim.log import LogError, RunLog, load_log, save_log
-from cfmpc.sim.loop import (
-    FALL_BAND,
-    Simulation,
-    foot_contact_forces,
-    initial_state,
-    simulate,
-    target_base_height,
-)
-from cfmpc.sim.perturb import NOMINAL_NOISE, Perturbation, Plant, SensorNoise, Terrain
+from cfmpc.sim.checks import FALL_BAND
+from cfmpc.sim.log import LogError, RunLog
+from cfmpc.sim.logfile import load_log, save_log
+from cfmpc.sim.loop import Simulation, simulate
+from cfmpc.sim.perturb import NOMINAL_NOISE, Perturbation, SensorNoise, Terrain
+from cfmpc.sim.plant import Plant
+from cfmpc.sim.state import foot_contact_forces, initial_state, target_base_height
 from cfmpc.sim.types import (
     ControllerLike,
     LiveCommand,

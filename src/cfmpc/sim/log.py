@@ -1,4 +1,4 @@
-"""Per-tick run log: recorded by the loop, saved as one ``.npz`` plus ``meta.json``.
+"""Per-tick run log in memory: recorded by the loop (:class:`LogRecorder`), a :class:`RunLog`.
 
 One row per control tick, taken at the tick start (the state the controller saw):
 
@@ -35,25 +35,19 @@ final_qpos/qvel     (nq,)/(nv,)   MuJoCo state where the run stopped (at meta["t
 ``reason``, ``t_end`` (s), ``fall_time_s``, ``fall_reason``, wall times (s), ``live_events``
 (commands of a live input: time, kind and value). ``command`` is optional in the file: logs
 written before it existed load with the constant ``meta["target_velocity"]``. With a sensor
-model (:class:`cfmpc.sim.perturb.Plant`), ``q`` / ``v`` are the measurement the controller
+model (:class:`cfmpc.sim.plant.Plant`), ``q`` / ``v`` are the measurement the controller
 received and ``qpos`` / ``qvel`` the true MuJoCo state.
 
-Written as the run goes (:func:`start_log`, ``LogRecorder(chunk_dir=...)``): ``meta.json``
-(outcome "running") when the run starts, then every ``chunk_ticks`` ticks one file
-``log.chunks/chunk-NNNNN.npz`` (written to a temporary name and renamed, so a file there is
-always whole). The final ``log.npz`` replaces the chunks when the run ends. A run killed
-outright (SIGKILL, power loss) leaves the chunks: :func:`load_log` then assembles every whole
-chunk, all but the last ``chunk_ticks`` ticks at most, as a log with outcome "truncated".
+Its files (one ``.npz`` plus ``meta.json``, and the chunks written as the run goes:
+``LogRecorder(chunk_dir=...)`` writes every ``chunk_ticks`` ticks one file
+``chunk-NNNNN.npz``, to a temporary name then renamed, so a chunk is always whole):
+:mod:`cfmpc.sim.logfile`.
 """
 
 from __future__ import annotations
 
-import io
-import json
 import math
 import os
-import shutil
-import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -67,29 +61,22 @@ from cfmpc.sim.types import TickResult
 
 __all__ = [
     "FORMAT",
-    "LOG_FILE",
-    "META_FILE",
-    "CHUNK_DIR",
     "CHUNK_TICKS",
+    "CHUNK_GLOB",
+    "ARRAY_FIELDS",
+    "TICK_FIELDS",
     "LogError",
     "RunLog",
     "LogRecorder",
-    "check_out_dir",
-    "start_log",
-    "save_log",
-    "load_log",
     "json_safe",
 ]
 
 #: Log format tag stored in ``meta["format"]``.
 FORMAT = "cfmpc-runlog/1"
-#: File names inside a run's output directory.
-LOG_FILE = "log.npz"
-META_FILE = "meta.json"
-#: Folder of the chunks a running log is written in (removed once ``log.npz`` is saved).
-CHUNK_DIR = "log.chunks"
 #: Ticks per chunk by default (1 s at 100 Hz).
 CHUNK_TICKS = 100
+#: The chunk files of a chunk folder, in tick order when sorted by name.
+CHUNK_GLOB = "chunk-*.npz"
 
 _TIMING = "timing."
 _PRED = "predicted."
@@ -167,13 +154,36 @@ class RunLog:
         """Whether the robot fell."""
         return self.outcome == "fell"
 
+    def arrays(self) -> dict[str, Array]:
+        """Every array by its name in the ``.npz`` (``timing.K``, ``predicted.K``,
+        ``stats.K`` for the dicts' entries); the meta is not included."""
+        out: dict[str, Array] = {name: getattr(self, name) for name in ARRAY_FIELDS}
+        out["command"] = self.command
+        out.update({_TIMING + k: v for k, v in self.timing.items()})
+        out.update({_PRED + k: v for k, v in self.predicted.items()})
+        out.update({_STATS + k: v for k, v in self.stats.items()})
+        return out
 
-_ARRAY_FIELDS = tuple(
+    @classmethod
+    def from_arrays(cls, meta: dict[str, Any], data: Mapping[str, Array]) -> RunLog:
+        """The log of :meth:`arrays` (every name of :data:`ARRAY_FIELDS` present) and meta."""
+        return cls(
+            meta=meta,
+            timing={k[len(_TIMING) :]: v for k, v in data.items() if k.startswith(_TIMING)},
+            predicted={k[len(_PRED) :]: v for k, v in data.items() if k.startswith(_PRED)},
+            stats={k[len(_STATS) :]: v for k, v in data.items() if k.startswith(_STATS)},
+            command=data.get("command"),
+            **{name: data[name] for name in ARRAY_FIELDS},
+        )
+
+
+#: The per-tick arrays (and the final state) of a log, always in its file.
+ARRAY_FIELDS = tuple(
     f.name for f in fields(RunLog)
     if f.name not in ("meta", "timing", "predicted", "stats", "command")
 )
-_TICK_FIELDS = tuple(n for n in _ARRAY_FIELDS if not n.startswith("final_"))
-_OPTIONAL_FIELDS = ("command",)
+#: The per-tick arrays: one row per tick.
+TICK_FIELDS = tuple(n for n in ARRAY_FIELDS if not n.startswith("final_"))
 
 
 def json_safe(obj: Any) -> Any:
@@ -242,7 +252,7 @@ class LogRecorder:
         self.chunk_ticks = max(1, int(chunk_ticks))
         self._flushed = 0
         self._chunks = 0
-        self._rows: dict[str, list[Any]] = {name: [] for name in _TICK_FIELDS}
+        self._rows: dict[str, list[Any]] = {name: [] for name in TICK_FIELDS}
         self._timing: list[dict[str, float]] = []
         self._command: list[Array] = []
         self._predicted: list[dict[str, Any]] = []
@@ -318,7 +328,7 @@ class LogRecorder:
         tmp = self.chunk_dir / f"chunk-{self._chunks:05d}.tmp"
         try:
             with open(tmp, "wb") as fh:
-                np.savez(fh, **_payload(part))
+                np.savez(fh, **part.arrays())
             os.replace(tmp, path)
         except OSError as exc:
             self.meta["log_chunks_error"] = f"{path}: {exc}"
@@ -374,184 +384,3 @@ class LogRecorder:
             command=np.array(self._command[i0:i1]).reshape(-1, 3),
             **arrays,
         )
-
-
-# ---------------------------------------------------------------------------------------------
-# files
-
-
-def _payload(log: RunLog) -> dict[str, Array]:
-    """The arrays of the ``.npz`` (without the embedded meta)."""
-    payload: dict[str, Array] = {
-        name: getattr(log, name) for name in _ARRAY_FIELDS + _OPTIONAL_FIELDS
-    }
-    payload.update({_TIMING + k: v for k, v in log.timing.items()})
-    payload.update({_PRED + k: v for k, v in log.predicted.items()})
-    payload.update({_STATS + k: v for k, v in log.stats.items()})
-    return payload
-
-
-def _write_meta(out: Path, meta: Mapping[str, Any]) -> str:
-    text = json.dumps(json_safe(dict(meta, format=FORMAT)), indent=2, sort_keys=True,
-                      allow_nan=False)
-    tmp_meta = out / (META_FILE + ".tmp")
-    tmp_meta.write_text(text + "\n")
-    os.replace(tmp_meta, out / META_FILE)
-    return text
-
-
-def check_out_dir(folder: str | Path, flag: str = "--out") -> Path:
-    """Create ``folder`` (with its parents) and check that a file can be written in it;
-    :class:`LogError` naming ``flag`` and the folder otherwise (before any run starts)."""
-    import tempfile
-
-    p = Path(folder)
-    try:
-        if p.exists() and not p.is_dir():
-            raise NotADirectoryError(20, "exists and is not a folder")
-        p.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".cfmpc-write-", dir=p)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise LogError(f"{flag} {p}: cannot write there: {exc.strerror or exc}") from None
-    return p
-
-
-def start_log(out_dir: str | Path, meta: Mapping[str, Any]) -> Path:
-    """Prepare ``out_dir`` for a log written as the run goes: remove an older log there, write
-    ``meta.json`` (outcome "running") and create the chunk folder, whose path is returned.
-    Raises :class:`LogError` (naming the folder) when it cannot be written."""
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / LOG_FILE).unlink(missing_ok=True)
-        chunks = out / CHUNK_DIR
-        shutil.rmtree(chunks, ignore_errors=True)
-        chunks.mkdir()
-        _write_meta(out, dict(meta, outcome="running", reason=None))
-    except OSError as exc:
-        raise LogError(f"{out}: cannot write the run log there: {exc}") from None
-    return chunks
-
-
-def save_log(log: RunLog, out_dir: str | Path) -> Path:
-    """Write ``out_dir/log.npz`` (arrays + embedded meta) and ``out_dir/meta.json``, then
-    remove the chunks of :func:`start_log`.
-
-    Both are written to a temporary name first and renamed, so a crash never leaves a
-    half-written log. Returns the ``.npz`` path.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    meta = json_safe(dict(log.meta, format=FORMAT))
-    meta_text = json.dumps(meta, indent=2, sort_keys=True, allow_nan=False)
-    payload = _payload(log)
-    payload["meta_json"] = np.array(meta_text)
-    npz = out / LOG_FILE
-    tmp = out / (LOG_FILE + ".tmp")
-    with open(tmp, "wb") as fh:
-        np.savez(fh, **payload)
-    os.replace(tmp, npz)
-    tmp_meta = out / (META_FILE + ".tmp")
-    tmp_meta.write_text(meta_text + "\n")
-    os.replace(tmp_meta, out / META_FILE)
-    shutil.rmtree(out / CHUNK_DIR, ignore_errors=True)
-    return npz
-
-
-def _load_chunks(folder: Path) -> RunLog:
-    """The log of a run that never saved ``log.npz``: its whole chunks, outcome "truncated"."""
-    where = folder / CHUNK_DIR
-    try:
-        meta = json.loads((folder / META_FILE).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise LogError(f"{folder / META_FILE}: cannot read the meta of a truncated log: "
-                       f"{exc}") from None
-    if meta.get("format") != FORMAT:
-        raise LogError(f"{folder / META_FILE}: format: expected {FORMAT!r}, got "
-                       f"{meta.get('format')!r}")
-    parts: list[dict[str, Array]] = []
-    for f in sorted(where.glob("chunk-*.npz")):
-        try:
-            with np.load(f, allow_pickle=False) as z:
-                parts.append({k: z[k] for k in z.files})
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError):
-            break  # a damaged chunk ends what can be trusted
-    if not parts:
-        raise LogError(f"{where}: the run was stopped before its first chunk was written "
-                       "(no ticks to read)")
-    keys: dict[str, None] = {}
-    for part in parts:
-        keys.update(dict.fromkeys(part))
-    data: dict[str, Array] = {}
-    for k in keys:
-        ref = next(part[k] for part in parts if k in part)
-        pieces = []
-        for part in parts:
-            n = part["t"].shape[0]
-            if k in part and part[k].shape[1:] == ref.shape[1:]:
-                pieces.append(part[k])
-            else:
-                pieces.append(np.full((n, *ref.shape[1:]), np.nan))
-        data[k] = np.concatenate(pieces)
-    missing = [name for name in _TICK_FIELDS if name not in data]
-    if missing:
-        raise LogError(f"{where}: chunks lack arrays {missing}")
-    n = int(data["t"].shape[0])
-    period = float(meta.get("period") or 0.0)
-    t_end = float(data["t"][-1]) + period
-    meta.update(
-        outcome="truncated",
-        reason=f"log truncated: the run stopped without saving its log (killed?); {n} ticks "
-        f"to t = {t_end:.3f} s kept in {len(parts)} chunks",
-        t_end=t_end,
-        ticks=n,
-    )
-    timing = {k[len(_TIMING):]: v for k, v in data.items() if k.startswith(_TIMING)}
-    predicted = {k[len(_PRED):]: v for k, v in data.items() if k.startswith(_PRED)}
-    stats = {k[len(_STATS):]: v for k, v in data.items() if k.startswith(_STATS)}
-    arrays = {name: data[name] for name in _TICK_FIELDS}
-    return RunLog(
-        meta=meta, timing=timing, predicted=predicted, stats=stats, command=data.get("command"),
-        final_qpos=data["qpos"][-1].copy(), final_qvel=data["qvel"][-1].copy(), **arrays,
-    )
-
-
-def load_log(path: str | Path) -> RunLog:
-    """Read a run log from its ``log.npz`` or from the run's output directory; a run killed
-    before it saved ``log.npz`` is read from its chunks (outcome "truncated")."""
-    p = Path(path)
-    if p.is_dir():
-        p = p / LOG_FILE
-    if not p.exists() and p.name == LOG_FILE and (p.parent / CHUNK_DIR).is_dir():
-        return _load_chunks(p.parent)
-    if not p.exists():
-        raise LogError(f"{p}: run log not found")
-    try:
-        with np.load(p, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise LogError(f"{p}: not a readable .npz file: {exc}") from None
-    if "meta_json" not in data:
-        raise LogError(f"{p}: meta_json: missing (not a cfmpc run log)")
-    try:
-        meta = json.load(io.StringIO(str(data.pop("meta_json"))))
-    except json.JSONDecodeError as exc:
-        raise LogError(f"{p}: meta_json: invalid JSON: {exc}") from None
-    if meta.get("format") != FORMAT:
-        raise LogError(f"{p}: meta_json.format: expected {FORMAT!r}, got {meta.get('format')!r}")
-    missing = [name for name in _ARRAY_FIELDS if name not in data]
-    if missing:
-        raise LogError(f"{p}: missing arrays {missing}")
-    timing = {k[len(_TIMING) :]: v for k, v in data.items() if k.startswith(_TIMING)}
-    predicted = {k[len(_PRED) :]: v for k, v in data.items() if k.startswith(_PRED)}
-    stats = {k[len(_STATS) :]: v for k, v in data.items() if k.startswith(_STATS)}
-    return RunLog(
-        meta=meta,
-        timing=timing,
-        predicted=predicted,
-        stats=stats,
-        command=data.get("command"),
-        **{name: data[name] for name in _ARRAY_FIELDS},
-    )

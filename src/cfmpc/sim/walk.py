@@ -3,7 +3,7 @@
 ``run_walk(cfg, out_dir=...)`` builds the MPC controller through the single factory
 ``cfmpc.controller.make_controller(robot, cfg)`` (imported lazily), unless a
 ``controller_factory`` is passed (tests, baselines). Files written in ``out_dir``:
-``log.npz`` + ``meta.json`` (:mod:`cfmpc.sim.log`) and ``summary.json``
+``log.npz`` + ``meta.json`` (:mod:`cfmpc.sim.logfile`) and ``summary.json``
 (:func:`cfmpc.sim.metrics.summarize`). The plots of ``cfmpc walk``
 (:func:`cfmpc.viz.plots.plot_run`) are drawn by the command line from the result's log.
 """
@@ -19,7 +19,8 @@ from typing import Any
 
 from cfmpc.config import Config
 from cfmpc.robot import Robot, load_robot
-from cfmpc.sim.log import LOG_FILE, META_FILE, RunLog, json_safe
+from cfmpc.sim.log import RunLog, json_safe
+from cfmpc.sim.logfile import LOG_FILE, META_FILE
 from cfmpc.sim.loop import simulate
 from cfmpc.sim.types import ControllerLike
 

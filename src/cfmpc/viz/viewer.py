@@ -1,10 +1,10 @@
 """MuJoCo passive viewer as a consumer of the loop (a tick observer and a live input), never
 part of its logic.
 
-:class:`ViewerCallback` only shows the state. :class:`InteractiveViewer` adds the plan
-overlays of :mod:`cfmpc.viz.overlay` (in the viewer's ``user_scn``), a text line and the
-keyboard commands of :class:`cfmpc.viz.keys.KeyCommands`, which the loop polls at every tick
-start (velocity commands go to the controller's ``set_command``). While paused, the observer
+:class:`InteractiveViewer` shows the state with the plan overlays of
+:mod:`cfmpc.viz.overlay` (in the viewer's ``user_scn``), a text line and the keyboard commands
+of :class:`cfmpc.viz.keys.KeyCommands`, which the loop polls at every tick start (velocity
+commands go to the controller's ``set_command``). While paused, the observer
 keeps the window alive and the simulation waits; none of it is inside the controller's timing.
 """
 
@@ -29,9 +29,7 @@ from cfmpc.viz.overlay import OverlayStyle, PlanOverlay, draw_plan, status_text
 __all__ = [
     "display_available",
     "InteractiveViewer",
-    "ViewerCallback",
     "open_interactive_viewer",
-    "open_viewer",
 ]
 
 _WINDOW = 0.5  # s: trailing mean of the measured velocity in the text line
@@ -52,45 +50,6 @@ def _launch_passive(model: Any, data: Any, key_callback: Callable[[int], None] |
     import mujoco.viewer
 
     return mujoco.viewer.launch_passive(model, data, key_callback=key_callback)
-
-
-class ViewerCallback:
-    """Opens ``mujoco.viewer.launch_passive`` on the first tick and syncs it after every tick.
-
-    pace: sleep so the picture advances no faster than simulated time (wall-clock pacing;
-    it then also shows in the run's realtime factor). Closing the window stops the syncing,
-    not the run.
-    """
-
-    def __init__(self, pace: bool = False) -> None:
-        self.pace = pace
-        self._viewer: Any = None
-        self._closed = False
-        self._t0_wall = 0.0
-        self._t0_sim = 0.0
-
-    def __call__(self, model: Any, data: Any, t: float) -> None:
-        """Sync the window to the state at simulated time t (s)."""
-        if self._closed:
-            return
-        if self._viewer is None:
-            self._viewer = _launch_passive(model, data, None)
-            self._t0_wall, self._t0_sim = time.perf_counter(), t
-        if not self._viewer.is_running():
-            self.close()
-            return
-        self._viewer.sync()
-        if self.pace:
-            lag = (t - self._t0_sim) - (time.perf_counter() - self._t0_wall)
-            if lag > 0:
-                time.sleep(lag)
-
-    def close(self) -> None:
-        """Close the window (idempotent)."""
-        self._closed = True
-        if self._viewer is not None:
-            self._viewer.close()
-            self._viewer = None
 
 
 class InteractiveViewer:
@@ -193,15 +152,6 @@ class InteractiveViewer:
         if self._viewer is not None:
             self._viewer.close()
             self._viewer = None
-
-
-def open_viewer(pace: bool = True) -> ViewerCallback | None:
-    """A viewer callback, or None (with a one-line notice on stdout) when there is no display."""
-    ok, why = display_available()
-    if not ok:
-        print(f"viewer: {why}; running headless")
-        return None
-    return ViewerCallback(pace=pace)
 
 
 def open_interactive_viewer(

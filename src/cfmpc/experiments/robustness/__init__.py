@@ -2,7 +2,7 @@
 rates and measured limits (``cfmpc robustness``).
 
 Every scenario is one closed-loop walk of the unchanged controller (its nominal model, the
-config's settings) on a perturbed plant (:class:`cfmpc.sim.perturb.Plant`: everything happens
+config's settings) on a perturbed plant (:class:`cfmpc.sim.plant.Plant`: everything happens
 in the simulator). A run is a *success* when it completes its duration with only the feet
 touching the ground (and the base within the loop's height band above the ground: outcome
 "completed"). The families and suites: :mod:`~cfmpc.experiments.robustness.suites`.

@@ -16,7 +16,7 @@ from cfmpc.experiments.robustness.suites import SUITES, RobustnessError, select
 from cfmpc.experiments.sweep.results import row_key
 from cfmpc.experiments.sweep.run import load_walk_fn
 from cfmpc.experiments.sweep.tasks import results_path
-from cfmpc.sim.log import check_out_dir
+from cfmpc.sim.logfile import check_out_dir
 
 __all__ = ["cli_robustness"]
 

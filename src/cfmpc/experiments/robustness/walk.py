@@ -76,7 +76,7 @@ def scenario_walk(
     from cfmpc.robot import load_robot
     from cfmpc.sim.loop import simulate
     from cfmpc.sim.metrics import summarize, tracking
-    from cfmpc.sim.perturb import Plant
+    from cfmpc.sim.plant import Plant
 
     robot = load_robot(cfg.sim.robot)
     pert = perturbation_from_mapping(scenario.get("perturbation") or {}, "scenario.perturbation")
