@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from cfmpc.lie import integrate
 from cfmpc.robot import Robot, mj_to_pin_q, mj_to_pin_v
 from cfmpc.sim.perturb import TERRAIN_LENGTH, Perturbation, Terrain
 from cfmpc.sim.types import SimError
@@ -260,23 +261,6 @@ def _build_model(
 # the plant
 
 
-def _quat_mul_xyzw(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array([
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ])
-
-
-def _exp_xyzw(w: NDArray[np.float64]) -> NDArray[np.float64]:
-    th = float(np.linalg.norm(w))
-    k = 0.5 if th < 1e-12 else math.sin(0.5 * th) / th
-    return np.array([k * w[0], k * w[1], k * w[2], math.cos(0.5 * th)])
-
-
 class Plant:
     """One run's simulated plant: the perturbed model, the ground and the sensor model.
 
@@ -339,8 +323,10 @@ class Plant:
         rng, nj = self._rng, self.robot.nj
         q = q.copy()
         v = v.copy()
-        if n.base_rot > 0.0:
-            q[3:7] = _quat_mul_xyzw(q[3:7], _exp_xyzw(rng.normal(0.0, n.base_rot, 3)))
+        if n.base_rot > 0.0:  # R Exp(noise): a rotation in the base frame
+            dq = np.zeros(6)
+            dq[3:] = rng.normal(0.0, n.base_rot, 3)
+            q[3:7] = integrate(q[:7], dq)[3:7]
         if n.joint_pos > 0.0:
             q[7:] += rng.normal(0.0, n.joint_pos, nj)
         if n.base_linvel > 0.0:

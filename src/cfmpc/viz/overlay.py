@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from cfmpc.config import Config
 from cfmpc.gait.schedule import ContactSchedule
-from cfmpc.lie import integrate, quat_matrix, so3_exp
+from cfmpc.lie import integrate, quat_exp, quat_matrix, quat_mul, so3_exp, yaw
 from cfmpc.robot import Robot
 
 __all__ = [
@@ -108,10 +108,6 @@ def srb_world(q0: Vec, x_srb: Vec) -> tuple[Vec, Vec]:
     base = q0[:3] + x[:, 0:3] @ R0.T
     feet = base[:, None, :] + x[:, 12:18].reshape(-1, 2, 3) @ R0.T
     return base, feet
-
-
-def _yaw(R: Vec) -> float:
-    return math.atan2(R[1, 0], R[0, 0])
 
 
 def status_text(
@@ -197,8 +193,7 @@ class PlanOverlay:
             base_path = np.concatenate([base_path, srb_base[1:]])
             times = t + self._srb_offsets[: x_srb.shape[0]]
             srb_contact = np.asarray(self.schedule.contact(times), dtype=bool).reshape(-1, 2)
-            R0 = quat_matrix(q[3:7])
-            srb_yaw = np.array([_yaw(R0 @ R) for R in so3_exp(x_srb[:, 3:6])])
+            srb_yaw = yaw(quat_mul(q[3:7], quat_exp(x_srb[:, 3:6])))  # R0 Exp(dtheta)
         return PlanGeometry(
             base_path=base_path,
             wb_soles=wb_soles,
@@ -267,11 +262,10 @@ class _Painter:
             if k:
                 self.line(pts[k - 1], p, width, rgba)
 
-    def box(self, p: Vec, half: Vec, yaw: float, rgba: Any) -> None:
+    def box(self, p: Vec, half: Vec, heading: float, rgba: Any) -> None:
         g = self._next()
         if g is not None:
-            c, s = math.cos(yaw), math.sin(yaw)
-            mat = np.array([c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0])
+            mat = so3_exp(np.array([0.0, 0.0, heading])).ravel()
             mujoco.mjv_initGeom(g, _BOX, np.asarray(half, float), np.asarray(p, float), mat,
                                 np.asarray(rgba, np.float32))
 

@@ -15,6 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from cfmpc.robot.description import SIDES
 from cfmpc.sim.metrics import heading_velocity
 
 if TYPE_CHECKING:
@@ -75,7 +76,7 @@ def _solve_time(ax: Axes, log: RunLog) -> None:
 
 
 def _foot_height(ax: Axes, log: RunLog) -> None:
-    for i, side in enumerate(log.meta.get("sides", ["left", "right"])):
+    for i, side in enumerate(log.meta.get("sides", list(SIDES))):
         ax.plot(log.t, log.foot_height[:, i], label=side)
         plan = log.contact_plan[:, i].astype(bool)
         if np.any(plan):
@@ -105,7 +106,7 @@ def _joint_torques(ax: Axes, log: RunLog) -> None:
 
 
 def _contact_forces(ax: Axes, log: RunLog) -> None:
-    for i, side in enumerate(log.meta.get("sides", ["left", "right"])):
+    for i, side in enumerate(log.meta.get("sides", list(SIDES))):
         ax.plot(log.t, log.contact_force[:, i, 2], label=f"{side} normal")
     ax.set_title("Floor contact force on the feet (world z)")
     _finish(ax, log, "force (N)")

@@ -59,11 +59,6 @@ class CommandProfile:
         return LiveCommand(velocity=c)
 
 
-def _yaw(qpos: np.ndarray) -> float:
-    w, x, y, z = qpos[3:7]
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
 def scenario_walk(
     cfg: Config, scenario: Mapping[str, Any], *, out_dir: str | Path | None = None
 ) -> dict[str, Any]:
@@ -75,7 +70,7 @@ def scenario_walk(
     from cfmpc.controller import make_controller
     from cfmpc.robot import load_robot
     from cfmpc.sim.loop import simulate
-    from cfmpc.sim.metrics import summarize, tracking
+    from cfmpc.sim.metrics import summarize, tracking, yaw_of_qpos
     from cfmpc.sim.plant import Plant
 
     robot = load_robot(cfg.sim.robot)
@@ -110,7 +105,7 @@ def scenario_walk(
     if pushes:
         i = int(np.searchsorted(log.t, pushes[0].start - 1e-9))
         if i < log.n_ticks:
-            extra["yaw_at_push_deg"] = math.degrees(_yaw(log.qpos[i]))
+            extra["yaw_at_push_deg"] = math.degrees(float(yaw_of_qpos(log.qpos[i])))
         extra["push_start_s"] = pushes[0].start
     if live is not None:
         extra["tracking"] = tracking(log, cfg.gait.cycle_time)
