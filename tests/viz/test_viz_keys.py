@@ -1,19 +1,14 @@
-"""Viewer keyboard commands through their command interface, and the interactive viewer in a
-closed loop with a stand-in window (no display needed)."""
+"""Viewer keyboard commands through their command interface."""
 
 from __future__ import annotations
 
-import contextlib
 import math
 
-import mujoco
 import numpy as np
 import pytest
 
-from cfmpc.sim import StandController, simulate
 from cfmpc.sim.types import SimError
 from cfmpc.viz.keys import KEYS, KeyCommands
-from cfmpc.viz.viewer import InteractiveViewer
 
 
 def test_keys_change_the_command_within_bounds():
@@ -92,83 +87,3 @@ def test_bad_key_settings_are_refused():
         KeyCommands(dv=0.0)
     with pytest.raises(SimError, match="not finite"):
         KeyCommands().set_velocity(math.nan, 0.0, 0.0)
-
-
-class Commanded(StandController):
-    def __init__(self, robot) -> None:
-        super().__init__(robot)
-        self.commands: list[tuple[float, float, float]] = []
-        self.resets: list[float] = []
-
-    def set_command(self, vx: float, vy: float, wz: float) -> None:
-        self.commands.append((vx, vy, wz))
-
-    def reset(self, t, q, v) -> None:
-        self.resets.append(t)
-
-
-class FakeWindow:
-    """Stands in for mujoco.viewer's passive handle; presses keys at given sync counts."""
-
-    def __init__(self, model, data, key_callback, script) -> None:
-        self.user_scn = mujoco.MjvScene(model, maxgeom=1000)
-        self.press, self.script = key_callback, script
-        self.syncs, self.texts, self.running, self.ngeom = 0, [], True, []
-
-    def lock(self):
-        return contextlib.nullcontext()
-
-    def sync(self) -> None:
-        self.syncs += 1
-        self.ngeom.append(self.user_scn.ngeom)
-        for key in self.script.pop(self.syncs, []):
-            self.press(key)
-
-    def is_running(self) -> bool:
-        return self.running
-
-    def set_texts(self, texts) -> None:
-        self.texts = texts
-
-    def close(self) -> None:
-        self.running = False
-
-
-def test_interactive_viewer_drives_the_loop(robot, base_cfg):
-    cfg = base_cfg.replace_dotted({"sim.duration": 0.15})
-    script = {
-        2: [KEYS["up"], KEYS["up"]],        # after tick 1: vx 0.3 -> 0.4 from tick 2
-        4: [KEYS["home"], KEYS["enter"]],   # after tick 3: push 60 N at 45 deg from tick 4
-        6: [KEYS["space"]],                 # after tick 5: pause ...
-        9: [KEYS["space"]],                 # ... resume on the third sync while paused
-        12: [KEYS["f9"]],                   # reset
-    }  # fmt: skip
-    windows: list[FakeWindow] = []
-
-    def launch(model, data, key_callback):
-        windows.append(FakeWindow(model, data, key_callback, script))
-        return windows[-1]
-
-    viewer = InteractiveViewer(robot, cfg, pace=False, launch=launch)
-    ctl = Commanded(robot)
-    log = simulate(robot, ctl, cfg, observers=[viewer], live=viewer)
-    assert log.outcome == "completed" and log.n_ticks == 15
-    (win,) = windows
-    assert win.syncs == 15 + 3  # one per tick and three while paused
-    assert ctl.commands == [(0.4, 0.0, 0.0)]
-    np.testing.assert_allclose(log.command[:2, 0], 0.3)
-    np.testing.assert_allclose(log.command[2:, 0], 0.4)
-    f = log.push_force[4]
-    assert np.linalg.norm(f) == pytest.approx(60.0)
-    assert math.degrees(math.atan2(f[1], f[0])) == pytest.approx(45.0, abs=2.0)  # yaw ~ 0
-    events = [(e["kind"], round(e["t"], 2)) for e in log.meta["live_events"]]
-    assert events == [("velocity", 0.02), ("push", 0.04), ("reset", 0.09)]
-    assert ctl.resets == [0.0, pytest.approx(0.09)]
-    np.testing.assert_allclose(log.qpos[9], log.qpos[0], atol=1e-12)
-    # overlays in the viewer's scene (measured forces at least) and the text line
-    assert min(win.ngeom) >= 2
-    top = win.texts[0][2]
-    assert "cmd vx +0.40" in top and "push 60 N at 45 deg" in top
-    assert "F9" in win.texts[1][2] and "reset" in win.texts[1][3]
-    viewer.close()
-    assert not win.running

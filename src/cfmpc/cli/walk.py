@@ -91,7 +91,7 @@ def add_walk(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="MuJoCo passive viewer with the plan overlays and keyboard commands (arrows: vx / "
         "wz, PgUp/PgDn: vy, Space: pause, Enter: push, Home/End: push direction, Ins/Del: "
-        "push size, F9: reset; needs a display)",
+        "push size, F9: reset; needs a display), on the --camera view following the base",
     )
     add_video_args(p, spans=False)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -111,7 +111,8 @@ def add_video_args(p: argparse.ArgumentParser, *, spans: bool) -> None:
     p.add_argument(
         "--camera",
         default="track",
-        help="track | side | front | back | top, or AZ,EL,DIST (deg, deg, m); follows the base",
+        help=("video" if spans else "video and viewer") + " camera: track | side | front | back "
+        "| top, or AZ,EL,DIST (deg, deg, m); follows the base",
     )
     p.add_argument(
         "--no-overlays", action="store_true", help="video without the plan, forces and text"
@@ -166,7 +167,7 @@ def cmd_walk(args: argparse.Namespace) -> int:
     from cfmpc.sim.logfile import check_out_dir
     from cfmpc.sim.walk import default_out_dir
     from cfmpc.viz.plots import plot_run
-    from cfmpc.viz.render import gl_backend
+    from cfmpc.viz.render import CameraView, gl_backend
     from cfmpc.viz.viewer import open_interactive_viewer
 
     flags = {k: v for k, v in vars(args).items() if k != "func"}
@@ -179,6 +180,7 @@ def cmd_walk(args: argparse.Namespace) -> int:
         robot = load_robot(cfg.sim.robot)
         factory = load_controller_factory()
         video = _video_options(args) if args.video else None
+        view = CameraView.parse(args.camera) if args.viewer else None
         if video is not None:
             gl_backend()  # no OpenGL: fail before the run, not after it
         out = default_out_dir() if args.out is None else args.out
@@ -188,7 +190,7 @@ def cmd_walk(args: argparse.Namespace) -> int:
     except CfmpcError as exc:
         return _walk_error(exc)
 
-    viewer = open_interactive_viewer(robot, cfg) if args.viewer else None
+    viewer = open_interactive_viewer(robot, cfg, view=view) if args.viewer else None
     progress = Progress.for_cli(quiet=args.quiet)
     bar = progress.bar("walk", total=cfg.sim.duration, unit="s", decimals=2)
     try:

@@ -35,8 +35,10 @@ __all__ = [
     "CameraView",
     "OffscreenRenderer",
     "RenderError",
+    "aim_camera",
     "gl_backend",
     "probe_backend",
+    "project_points",
     "render_model",
 ]
 
@@ -217,6 +219,39 @@ CAMERAS: dict[str, CameraView] = {
 }
 
 
+def aim_camera(cam: Any, view: CameraView, target: Any, *, angles: bool = True) -> None:
+    """Point a MuJoCo camera (``mujoco.MjvCamera``: a renderer's, or the passive viewer's
+    ``cam``) at target (x, y in m; the look-at point at the view's height above the floor) as a
+    free camera; angles: also set the view's azimuth, elevation and distance (False keeps the
+    ones a viewer's user chose)."""
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    if angles:
+        cam.azimuth, cam.elevation, cam.distance = view.azimuth, view.elevation, view.distance
+    cam.lookat[:] = [float(target[0]), float(target[1]), view.height]
+
+
+def project_points(
+    camera: Any, points: NDArray[np.float64], width: int, height: int
+) -> NDArray[np.float64]:
+    """Pixel coordinates (k, 2: column, row from the top) of world points (k, 3) in a picture
+    of width x height pixels from ``camera`` (a scene's ``mujoco.MjvGLCamera`` after
+    ``mjv_updateScene``; perspective)."""
+    cam = camera
+    pos, fwd, up = np.array(cam.pos), np.array(cam.forward), np.array(cam.up)
+    right = np.cross(fwd, up)
+    rel = np.atleast_2d(points) - pos
+    xc, yc, zc = rel @ right, rel @ up, rel @ fwd
+    near = cam.frustum_near
+    top, bottom, center = cam.frustum_top, cam.frustum_bottom, cam.frustum_center
+    half = 0.5 * cam.frustum_width if cam.frustum_width else (
+        0.5 * (top - bottom) * width / height)
+    x_ndc = (near * xc / zc - center) / half
+    y_ndc = (2.0 * near * yc / zc - (top + bottom)) / (top - bottom)
+    col = 0.5 * (x_ndc + 1.0) * width
+    row = 0.5 * (1.0 - y_ndc) * height
+    return np.stack([col, row], axis=1)
+
+
 class OffscreenRenderer:
     """Renders RGB frames (height, width, 3) of ``model`` into an offscreen buffer.
 
@@ -263,9 +298,7 @@ class OffscreenRenderer:
 
     def look(self, view: CameraView, target: NDArray[np.float64]) -> None:
         """Point the camera at target (x, y in m; the view's height above the floor)."""
-        cam = self.camera
-        cam.azimuth, cam.elevation, cam.distance = view.azimuth, view.elevation, view.distance
-        cam.lookat[:] = [float(target[0]), float(target[1]), view.height]
+        aim_camera(self.camera, view, target)
 
     def render(
         self,
@@ -299,20 +332,7 @@ class OffscreenRenderer:
     def project(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
         """Pixel coordinates (k, 2: column, row from the top) of world points (k, 3) in the
         last rendered frame (perspective camera)."""
-        cam = self.scene.camera[0]
-        pos, fwd, up = np.array(cam.pos), np.array(cam.forward), np.array(cam.up)
-        right = np.cross(fwd, up)
-        rel = np.atleast_2d(points) - pos
-        xc, yc, zc = rel @ right, rel @ up, rel @ fwd
-        near = cam.frustum_near
-        top, bottom, center = cam.frustum_top, cam.frustum_bottom, cam.frustum_center
-        half = 0.5 * cam.frustum_width if cam.frustum_width else (
-            0.5 * (top - bottom) * self.width / self.height)
-        x_ndc = (near * xc / zc - center) / half
-        y_ndc = (2.0 * near * yc / zc - (top + bottom)) / (top - bottom)
-        col = 0.5 * (x_ndc + 1.0) * self.width
-        row = 0.5 * (1.0 - y_ndc) * self.height
-        return np.stack([col, row], axis=1)
+        return project_points(self.scene.camera[0], points, self.width, self.height)
 
     def close(self) -> None:
         """Free the GL resources (idempotent)."""

@@ -6,6 +6,12 @@ part of its logic.
 of :class:`cfmpc.viz.keys.KeyCommands`, which the loop polls at every tick start (velocity
 commands go to the controller's ``set_command``). While paused, the observer
 keeps the window alive and the simulation waits; none of it is inside the controller's timing.
+
+The window opens on the video's tracking camera (:data:`cfmpc.viz.render.CAMERAS` ``track``,
+or another view): a free camera at the view's azimuth, elevation and distance, looking at the
+base at the view's height. It follows the base as it walks: its look-at point is the mean base
+position of the last 0.5 s (the video centres that mean on the frame, a live window cannot
+look ahead); rotating and zooming the window's camera are kept.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from cfmpc.sim.metrics import heading_velocity
 from cfmpc.sim.types import LiveCommand, TickInfo
 from cfmpc.viz.keys import KeyCommands
 from cfmpc.viz.overlay import OverlayStyle, PlanOverlay, draw_plan, status_text
+from cfmpc.viz.render import CAMERAS, CameraView, aim_camera
 
 __all__ = [
     "display_available",
@@ -32,7 +39,7 @@ __all__ = [
     "open_interactive_viewer",
 ]
 
-_WINDOW = 0.5  # s: trailing mean of the measured velocity in the text line
+_WINDOW = 0.5  # s: trailing mean of the measured velocity (text line) and base (camera)
 _PAUSE_POLL = 0.03  # s: window refresh while paused
 
 
@@ -59,7 +66,8 @@ class InteractiveViewer:
     (``simulate(..., observers=[v], live=v)``). keys: the command state (default: starting at
     the config's target velocity); pace: no faster than simulated time; launch:
     ``(model, data, key_callback) -> handle`` (default ``mujoco.viewer.launch_passive``;
-    injectable for tests). Closing the window stops the drawing, not the run.
+    injectable for tests); view: the camera it opens on and follows the base with (default
+    the video's ``track``). Closing the window stops the drawing, not the run.
     """
 
     def __init__(
@@ -71,6 +79,7 @@ class InteractiveViewer:
         pace: bool = True,
         style: OverlayStyle | None = None,
         launch: Callable[[Any, Any, Callable[[int], None] | None], Any] | None = None,
+        view: CameraView | None = None,
     ) -> None:
         tgt = cfg.target
         self.keys = keys or KeyCommands(tgt.vx, tgt.vy, tgt.wz)
@@ -78,6 +87,9 @@ class InteractiveViewer:
         self.pace = pace
         self.style = style
         self._launch = launch or _launch_passive
+        self.view = view or CAMERAS["track"]
+        self._base: collections.deque[tuple[float, np.ndarray]] = collections.deque()
+        self.lookat = np.zeros(2)
         self._viewer: Any = None
         self._closed = False
         self._yaw = 0.0
@@ -107,11 +119,14 @@ class InteractiveViewer:
         q = info.q
         self._yaw = float(yaw(q[3:7]))
         self.last_text = self._text(info)
+        self.lookat = self._follow(info.t_now, info.data.qpos[:2])
         if self._closed:
             return
         if self._viewer is None:
             self._viewer = self._launch(info.model, info.data, self.keys.press)
             self._t0_wall, self._t0_sim = time.perf_counter(), info.t_now
+            with self._viewer.lock():
+                aim_camera(self._viewer.cam, self.view, self.lookat)
         if not self._viewer.is_running():
             self.close()
             return
@@ -132,11 +147,20 @@ class InteractiveViewer:
         if paused_at is not None:  # pacing resumes from here
             self._t0_wall += time.perf_counter() - paused_at
 
+    def _follow(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """The camera's look-at point (x, y in m): the mean base position over the last
+        ``_WINDOW`` s, the true state at simulated time t (s) included."""
+        self._base.append((t, np.array(xy, dtype=float)))
+        while self._base and self._base[0][0] <= t - _WINDOW:
+            self._base.popleft()
+        return np.mean([p for _, p in self._base], axis=0)
+
     def _draw(self, geo: Any) -> None:
         import mujoco
 
         v = self._viewer
         with v.lock():
+            aim_camera(v.cam, self.view, self.lookat, angles=False)  # follow the base
             scn = v.user_scn
             scn.ngeom = 0
             draw_plan(scn, geo, self.style, push_preview=self.keys.push_force(self._yaw))
@@ -155,11 +179,12 @@ class InteractiveViewer:
 
 
 def open_interactive_viewer(
-    robot: Robot, cfg: Config, pace: bool = True
+    robot: Robot, cfg: Config, pace: bool = True, view: CameraView | None = None
 ) -> InteractiveViewer | None:
-    """An interactive viewer, or None (with a one-line notice on stdout) without a display."""
+    """An interactive viewer on ``view`` (default the video's ``track`` camera), or None (with
+    a one-line notice on stdout) without a display."""
     ok, why = display_available()
     if not ok:
         print(f"viewer: {why}; running headless")
         return None
-    return InteractiveViewer(robot, cfg, pace=pace)
+    return InteractiveViewer(robot, cfg, pace=pace, view=view)
