@@ -1,4 +1,4 @@
-"""What every subcommand shares: argument types and the one-line usage error."""
+"""What the subcommands share: argument types, flag groups and the one-line usage error."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import sys
 
 from cfmpc.errors import one_line
 
-__all__ = ["positive_int", "usage_error"]
+__all__ = ["add_config_flags", "add_engine_flags", "positive_int", "usage_error"]
 
 
 def positive_int(text: str) -> int:
@@ -22,3 +22,26 @@ def usage_error(prog: str, exc: object) -> int:
     """Print ``<prog>: error: <message on one line>`` to stderr; the exit code 2."""
     print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
     return 2
+
+
+def add_config_flags(p: argparse.ArgumentParser, set_help: str | None) -> None:
+    """``--config FILE`` and, with a help text, ``--set KEY=VALUE`` (repeatable)."""
+    p.add_argument("--config", metavar="FILE", help="TOML config (default: configs/paper.toml)")
+    if set_help is not None:
+        p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=set_help)
+
+
+def add_engine_flags(
+    p: argparse.ArgumentParser, *, jobs_default: str, walk_help: str, dry_run_help: str
+) -> None:
+    """The flags of a command that runs walks on the sweep engine (sweep, robustness): workers,
+    Ray, the compiled-problem cache, a stand-in walk, kept logs, retries, a dry run."""
+    p.add_argument("--jobs", type=int, help=f"parallel runs (default: {jobs_default})")
+    p.add_argument("--ray", metavar="ADDRESS", help="run as Ray tasks there ('local': start one)")
+    p.add_argument("--cache-dir", metavar="DIR",
+                   help="compiled-problem cache (default: $CFMPC_CACHE_DIR or ~/.cache/cfmpc)")
+    p.add_argument("--walk", metavar="MODULE:FUNC", help=walk_help)
+    p.add_argument("--keep-logs", action="store_true",
+                   help="keep every run's log in logs/ under --out")
+    p.add_argument("--retry-errors", action="store_true", help="rerun runs recorded as errors")
+    p.add_argument("--dry-run", action="store_true", help=dry_run_help)

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from cfmpc.cli.common import positive_int, usage_error
+from cfmpc.cli.common import add_config_flags, add_engine_flags, positive_int, usage_error
 from cfmpc.errors import CfmpcError
 
 __all__ = [
@@ -80,28 +80,13 @@ def add_sweep(sub: argparse._SubParsersAction) -> None:
         default=1,
         help="runs per point, seeds base+0..R-1, perturbed initial state if R > 1",
     )
-    p.add_argument("--config", metavar="FILE", help="TOML config (default: configs/paper.toml)")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="fixed config override (repeatable)",
-    )
+    add_config_flags(p, "fixed config override (repeatable)")
     p.add_argument("--duration", type=float, help="simulated time per run (s) [sim.duration]")
     p.add_argument("--vx", type=float, help="target forward velocity (m/s) [target.vx]")
     p.add_argument("--out", metavar="DIR", help="results folder (default: out/sweep-<name>)")
-    p.add_argument("--jobs", type=int, help="parallel runs (default: number of cores)")
-    p.add_argument("--ray", metavar="ADDRESS", help="run as Ray tasks there ('local': start one)")
-    p.add_argument(
-        "--cache-dir",
-        metavar="DIR",
-        help="compiled-problem cache (default: $CFMPC_CACHE_DIR or ~/.cache/cfmpc)",
-    )
-    p.add_argument("--walk", metavar="MODULE:FUNC", help="walk function cfg -> summary dict")
-    p.add_argument("--keep-logs", action="store_true", help="keep each run's log in DIR/logs")
-    p.add_argument("--retry-errors", action="store_true", help="rerun runs recorded as errors")
-    p.add_argument("--dry-run", action="store_true", help="list the runs still to do and stop")
+    add_engine_flags(p, jobs_default="number of cores",
+                     walk_help="walk function cfg -> summary dict",
+                     dry_run_help="list the runs still to do and stop")
     p.add_argument("--list", action="store_true", help="list the presets and stop")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
@@ -156,19 +141,12 @@ def add_robustness(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--phase", action="append", default=[], metavar="PHASE",
                    help="only these push phases (repeatable or comma-separated): "
                    "ss_left_early ss_left_late ss_right_early ss_right_late ds")
-    p.add_argument("--config", metavar="FILE", help="TOML config (default: configs/paper.toml)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="config override (repeatable)")
+    add_config_flags(p, "config override (repeatable)")
     p.add_argument("--robot", help="robot name or folder [sim.robot]")
     p.add_argument("--out", metavar="DIR", help="output folder (default: out/robustness-SUITE)")
-    p.add_argument("--jobs", type=int, help="parallel runs (default 1)")
-    p.add_argument("--ray", metavar="ADDRESS", help="run as Ray tasks there ('local': start one)")
-    p.add_argument("--cache-dir", metavar="DIR", help="compiled-problem cache")
-    p.add_argument("--walk", metavar="MODULE:FUNC",
-                   help="walk function (cfg, scenario) -> summary (a stand-in, for tests)")
-    p.add_argument("--keep-logs", action="store_true", help="keep every run's log in OUT/logs")
-    p.add_argument("--retry-errors", action="store_true", help="rerun runs recorded as errors")
-    p.add_argument("--dry-run", action="store_true", help="list the first round's runs and stop")
+    add_engine_flags(p, jobs_default="1",
+                     walk_help="walk function (cfg, scenario) -> summary (a stand-in, for tests)",
+                     dry_run_help="list the first round's runs and stop")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_robustness)
 
@@ -289,7 +267,7 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
         "cascade's WB stages alone; prints the per-tick time distribution, its split, the "
         "speedups and what the SRB part costs.",
     )
-    p.add_argument("--config", default=None, help="TOML config (default configs/paper.toml)")
+    add_config_flags(p, None)
     p.add_argument("--log", default=None, help="a cfmpc walk log (folder or log.npz) to replay")
     p.add_argument("--record-duration", type=float, default=2.0,
                    help="without --log: walk this long (s) with the configured controller")

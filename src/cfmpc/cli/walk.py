@@ -8,7 +8,7 @@ import sys
 from collections.abc import Mapping
 from pathlib import Path
 
-from cfmpc.cli.common import usage_error
+from cfmpc.cli.common import add_config_flags, usage_error
 from cfmpc.errors import CfmpcError
 
 __all__ = [
@@ -67,15 +67,8 @@ def add_walk(sub: argparse._SubParsersAction) -> None:
         help="simulated time advances by the measured solve time [controller.realtime]",
     )
     p.add_argument("--seed", type=int, help="initial-perturbation seed [sim.seed]")
-    p.add_argument("--config", metavar="FILE", help="TOML config (default: configs/paper.toml)")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override any config key (dotted, e.g. solver.max_iter=2; TOML values); "
-        "repeatable, after the flags above (which are its aliases)",
-    )
+    add_config_flags(p, "override any config key (dotted, e.g. solver.max_iter=2; TOML "
+                     "values); repeatable, after the flags above (which are its aliases)")
     p.add_argument("--out", metavar="DIR", help="output directory (default: out/walk-<time>)")
     p.add_argument("--json", metavar="FILE", help="also write the JSON summary here")
     p.add_argument(

@@ -145,10 +145,17 @@ def plot_key(rows: Sequence[Mapping[str, Any]], key: str, path: str | Path) -> P
     if n_err:
         title += f", {n_err} crashed (not shown)"
     axes[0].set_title(title, fontsize=9)
+    return _save(fig, path, 120)
+
+
+def _save(fig: Any, path: str | Path, dpi: int) -> Path:
+    """Lay the figure out, write it to ``path`` (its folder created) and close it."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
+    fig.savefig(out, dpi=dpi)
     plt.close(fig)
     return out
 
@@ -235,27 +242,13 @@ def plot_map(
                 ax.text(x, y, text, ha="center", va="center", fontsize=6, color="0.3")
             continue
         dark = st.n_fell / st.n > 0.5
-        axes[0].text(
-            x,
-            y,
-            f"{st.n_fell}/{st.n}",
-            ha="center",
-            va="center",
-            fontsize=7,
-            color="w" if dark else "k",
-        )
+        axes[0].text(x, y, f"{st.n_fell}/{st.n}", ha="center", va="center", fontsize=7,
+                     color="w" if dark else "k")
         v = st.mean.get("velocity_rmse_mps")
         if v is not None:
             light = v < mid and not st.fell
-            axes[1].text(
-                x,
-                y,
-                f"{v:.3f}",
-                ha="center",
-                va="top",
-                fontsize=6,
-                color="w" if light else "k",
-            )
+            axes[1].text(x, y, f"{v:.3f}", ha="center", va="top", fontsize=6,
+                         color="w" if light else "k")
         if st.fell:
             i = ys.index(y)
             up = y + 0.25 * (ey[i + 1] - ey[i])  # above the number
@@ -301,12 +294,7 @@ def plot_map(
     axes[0].set_title("falls", fontsize=9)
     axes[1].set_title("velocity error (red cross: a repeat fell)", fontsize=9)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, path, 110)
 
 
 def plot_results(

@@ -82,69 +82,25 @@ __all__ = [
     "finite_number",
 ]
 
-#: Every column of a results file, in file order.
-RESULT_COLUMNS: tuple[str, ...] = (
-    "sweep",
-    "axes",
-    "params",
-    "repeat",
-    "seed",
-    "config_hash",
-    "base_hash",
-    "problem_hash",
-    "status",
-    "error",
-    "fell",
-    "fall_time_s",
-    "fall_reason",
-    "duration_s",
-    "distance_m",
-    "mean_speed_mps",
-    "solve_ms_mean",
-    "solve_ms_median",
-    "solve_ms_p95",
-    "solve_ms_max",
-    "control_period_ms",
-    "realtime_capable",
-    "realtime_statistic",
-    "realtime_factor",
-    "sqp_iters_mean",
-    "nlp_cost_mean",
-    "height_rmse_m",
-    "velocity_rmse_mps",
-    "fallbacks",
-    "host",
-    "engine",
-    "jobs",
-    "shared_workers",
-    "wall_s",
-    "finished_at",
-    "extra",
-)
+#: Every column of a results file, in file order, and how its text is read back (text, int,
+#: float, bool or a JSON object).
+_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("sweep", "text"), ("axes", "text"), ("params", "json"), ("repeat", "int"), ("seed", "int"),
+    ("config_hash", "text"), ("base_hash", "text"), ("problem_hash", "text"), ("status", "text"),
+    ("error", "text"), ("fell", "bool"), ("fall_time_s", "float"), ("fall_reason", "text"),
+    ("duration_s", "float"), ("distance_m", "float"), ("mean_speed_mps", "float"),
+    ("solve_ms_mean", "float"), ("solve_ms_median", "float"), ("solve_ms_p95", "float"),
+    ("solve_ms_max", "float"), ("control_period_ms", "float"), ("realtime_capable", "bool"),
+    ("realtime_statistic", "text"), ("realtime_factor", "float"), ("sqp_iters_mean", "float"),
+    ("nlp_cost_mean", "float"), ("height_rmse_m", "float"), ("velocity_rmse_mps", "float"),
+    ("fallbacks", "int"), ("host", "text"), ("engine", "text"), ("jobs", "int"),
+    ("shared_workers", "int"), ("wall_s", "float"), ("finished_at", "text"), ("extra", "json"),
+)  # fmt: skip
+RESULT_COLUMNS: tuple[str, ...] = tuple(name for name, _ in _COLUMNS)
+_KIND = dict(_COLUMNS)
 
 #: The solve-time statistic compared with the control period for ``realtime_capable``.
 REALTIME_STATISTIC = "mean"
-
-_INT = {"repeat", "seed", "fallbacks", "jobs", "shared_workers"}
-_BOOL = {"fell", "realtime_capable"}
-_JSON = {"params", "extra"}
-_FLOAT = {
-    "fall_time_s",
-    "duration_s",
-    "distance_m",
-    "mean_speed_mps",
-    "solve_ms_mean",
-    "solve_ms_median",
-    "solve_ms_p95",
-    "solve_ms_max",
-    "control_period_ms",
-    "realtime_factor",
-    "sqp_iters_mean",
-    "nlp_cost_mean",
-    "height_rmse_m",
-    "velocity_rmse_mps",
-    "wall_s",
-}
 
 
 class ResultsError(CfmpcError):
@@ -229,14 +185,15 @@ def _format(value: Any) -> str:
 def _parse(column: str, text: str) -> Any:
     if text == "":
         return None
+    kind = _KIND.get(column, "text")  # a column of another version of the file: text
     try:
-        if column in _INT:
+        if kind == "int":
             return int(float(text))
-        if column in _FLOAT:
+        if kind == "float":
             return float(text)
-        if column in _BOOL:
+        if kind == "bool":
             return text.strip().lower() in ("true", "1", "yes")
-        if column in _JSON:
+        if kind == "json":
             value = json.loads(text)
             return value if isinstance(value, dict) else None
     except ValueError:
