@@ -8,7 +8,10 @@ else
 VENV := $(CURDIR)/.venv
 endif
 PY := $(VENV)/bin/python
-STAMP := $(VENV)/.cfmpc-installed
+# The editable install maps each module file it saw: a new or moved source file needs a
+# reinstall, so the stamp's name carries a hash of the list of files under src/.
+SRC_LIST := $(shell find src -name '*.py' -o -name '*.c' -o -name '*.h' | LC_ALL=C sort | cksum | cut -d' ' -f1)
+STAMP := $(VENV)/.cfmpc-installed-$(SRC_LIST)
 ARGS ?=
 
 .PHONY: setup walk media results check-robot test test-fast lint bench clean
@@ -19,6 +22,7 @@ $(STAMP): pyproject.toml CMakeLists.txt $(wildcard src/cfmpc/solver/csrc/*.c src
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev,ray,import,video]'
+	@rm -f $(VENV)/.cfmpc-installed*
 	@touch $@
 
 walk: setup
