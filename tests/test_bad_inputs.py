@@ -4,9 +4,10 @@ file (or flag) and the field, and exit code 2, through the command line.
 Cases already asserted elsewhere are not repeated here: the loader messages of broken robot
 folders (tests/robot/test_robot_errors.py: missing sole / corner site, hip frame, foot body,
 inertial, joints, joint order, velocity limits, unknown keys) and of config files
-(tests/test_config.py: unknown keys, wrong types, alpha * N, dt, NaN / inf); at the command
-line `walk` with an unknown config key, --alpha 1.5, a missing config file, an unknown robot
-and a malformed --push (tests/sim/test_sim_walk.py), `sweep` / `plot` errors
+(tests/test_config.py: unknown keys, wrong types, alpha * N, dt, NaN / inf; the checks across
+sections in tests/test_config_checks.py); at the command line `walk` with an unknown config
+key, --alpha 1.5, a missing config file, an unknown robot and a malformed --push
+(tests/sim/test_sim_walk.py), `sweep` / `plot` errors
 (tests/experiments/test_sweep_cli.py), `robustness` errors
 (tests/experiments/test_robustness.py), `check-robot` of a broken folder
 (tests/robot/test_robot_cli.py), `import-urdf` (tests/robot/test_urdf_import.py), `replay`
@@ -79,6 +80,40 @@ def line_case(name: str, argv: Callable[[Path], list[str]], where: str, field: s
     return Case(name, argv, where, field)
 
 
+def flag_case(name: str, flags: list[str], field: str) -> Case:
+    """`walk` with ``flags``: the line names the command line and the dotted key."""
+    return Case(name, lambda t: ["walk", *flags, "--out", str(t / "o"), "--quiet"],
+                "command line", field)
+
+
+#: The first bytes of a PNG image: not UTF-8 text.
+BINARY = b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR" + bytes(range(256))
+
+
+def binary_case(name: str, command: str) -> Case:
+    """A binary file where a TOML file is read: a config file (walk, sweep, robustness) or a
+    robot's robot.toml (check-robot, walk --robot)."""
+    def build(tmp: Path) -> list[str]:
+        if command in ("check-robot", "walk --robot"):
+            folder = _robot(tmp, "robot.toml", "base", "base")
+            (folder / "robot.toml").write_bytes(BINARY)
+            if command == "check-robot":
+                return ["check-robot", str(folder)]
+            return ["walk", "--robot", str(folder), "--out", str(tmp / "o"), "--quiet"]
+        argv = config_case(name, "", "", command).build(tmp)  # writes an empty bad.toml
+        (tmp / "bad.toml").write_bytes(BINARY)
+        return argv
+
+    named = "heron_bad/robot.toml" if command.startswith(("check", "walk --")) else "bad.toml"
+    return Case(name, build, named, "not UTF-8 text")
+
+
+def _no_robot_toml(tmp: Path) -> list[str]:
+    folder = _robot(tmp, "robot.toml", "base", "base")
+    (folder / "robot.toml").unlink()
+    return ["walk", "--robot", str(folder), "--out", str(tmp / "o"), "--quiet"]
+
+
 def _blocked(tmp: Path) -> Path:
     """A path below a regular file: no folder can be made there."""
     (tmp / "plainfile").write_text("x")
@@ -103,7 +138,7 @@ CASES = [
     robot_case("missing keyframe", "robot.toml", 'nominal_posture = "stand"',
                'nominal_posture = "crouch"', "nominal_posture"),
     robot_case("robot.toml syntax", "robot.toml", 'base = "pelvis"', 'base = "pelvis',
-               "syntax"),
+               "invalid TOML"),
     robot_case("missing base key", "robot.toml", 'base = "pelvis"', "", "base"),
     robot_case("joints of the wrong type", "robot.toml", "joints = [", "joints = 3\nold = [",
                "joints"),
@@ -123,6 +158,16 @@ CASES = [
     config_case("weight of the wrong length", "[cost.wb]\nbase_vel = { weight = [1, 2] }\n",
                 "cost.wb.base_vel"),
     config_case("TOML syntax", "[horizon\nn = 10\n", "line 1"),
+    config_case("TOML syntax, via sweep", "[horizon\nn = 10\n", "invalid TOML",
+                command="sweep"),
+    binary_case("binary config file", "walk"),
+    binary_case("binary config file, via sweep", "sweep"),
+    binary_case("binary config file, via robustness", "robustness"),
+    binary_case("binary robot.toml", "check-robot"),
+    binary_case("binary robot.toml, via walk", "walk --robot"),
+    config_case("WB step below the physics step", "[horizon]\ndt_wb = 0.0005\n",
+                "horizon.dt_wb"),
+    config_case("command beyond the gait's reach", "[target]\nvx = 3.0\n", "target.vx"),
     config_case("unknown fallback", '[controller]\nfallback = "pray"\n', "controller.fallback"),
     config_case("zero failure budget", "[controller]\nmax_consecutive_failures = 0\n",
                 "controller.max_consecutive_failures"),
@@ -158,6 +203,22 @@ CASES = [
     line_case("zero rate flag",
               lambda t: ["walk", "--rate", "0", "--out", str(t / "o")], "command line",
               "controller.rate_hz"),
+    flag_case("WB step below the physics step flag", ["--dt-wb", "1e-9"], "horizon.dt_wb"),
+    flag_case("SRB step below the physics step flag", ["--dt-srb", "1e-5"], "horizon.dt_srb"),
+    flag_case("forward command beyond the gait's reach", ["--vx", "5"], "target.vx"),
+    flag_case("lateral command beyond the gait's reach", ["--vy", "-1"], "target.vy"),
+    flag_case("yaw command beyond the gait's reach", ["--vx", "1", "--wz", "4"], "target.wz"),
+    flag_case("negative duration flag", ["--duration", "-1"], "sim.duration"),
+    flag_case("NaN duration flag", ["--duration", "nan"], "sim.duration"),
+    flag_case("zero horizon flag", ["--n", "0"], "horizon.n"),
+    flag_case("alpha above 1 flag", ["--alpha", "2"], "horizon.alpha"),
+    flag_case("negative rate flag", ["--rate", "-100"], "controller.rate_hz"),
+    flag_case("zero SQP iterations flag", ["--sqp-iters", "0"], "solver.max_iter"),
+    line_case("command beyond the gait's reach, via sweep",
+              lambda t: ["sweep", "alpha", "--vx", "5", "--out", str(t / "s"), "--quiet",
+                         "--dry-run"], "paper.toml (overrides)", "target.vx"),
+    line_case("robot folder without robot.toml", _no_robot_toml, "heron_bad/robot.toml",
+              "file not found"),
     line_case("negative seed flag",
               lambda t: ["walk", "--seed", "-1", "--out", str(t / "o")], "command line",
               "sim.seed"),

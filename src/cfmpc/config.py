@@ -21,7 +21,7 @@ Units: SI throughout (s, m, m/s, rad, rad/s, N, Hz) unless a field's docstring s
 from __future__ import annotations
 
 import dataclasses
-import tomllib
+import math
 import types
 from collections.abc import Mapping
 from functools import cache
@@ -39,6 +39,7 @@ from cfmpc.configlib import (
     nonnegative,
     parse_overrides,
     positive,
+    read_toml,
     replace_dotted,
     require,
     to_dict,
@@ -158,11 +159,8 @@ class ControllerConfig(Section):
 @cache
 def default_robot() -> str:
     """The default robot: ``sim.robot`` of :data:`DEFAULT_CONFIG` (no robot is named in code)."""
-    try:
-        with open(DEFAULT_CONFIG, "rb") as fh:
-            name = tomllib.load(fh).get("sim", {}).get("robot")
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"{DEFAULT_CONFIG}: cannot read the default robot: {exc}") from exc
+    sim = read_toml(DEFAULT_CONFIG).get("sim", {})
+    name = sim.get("robot") if isinstance(sim, Mapping) else None
     if not isinstance(name, str) or not name:
         raise ConfigError(f"{DEFAULT_CONFIG}: sim.robot: missing (it names the default robot)")
     return name
@@ -210,7 +208,8 @@ class Config(Section):
     sim: SimConfig = dataclasses.field(default_factory=SimConfig)
 
     def validate(self) -> None:
-        """Cross-section checks: clearance <= h_max, approach fits the swing, period / timestep."""
+        """Cross-section checks: clearance <= h_max, approach fits the swing, period / timestep,
+        horizon steps / timestep, the command within the gait's reach."""
         require(
             self.gait.swing_height <= self.constraints.h_max,
             "gait.swing_height",
@@ -231,6 +230,67 @@ class Config(Section):
             f"control period 1/controller.rate_hz = {self.controller.period!r} s is not an "
             f"integer multiple of {self.sim.timestep!r} s",
         )
+        self._check_horizon_steps()
+        self._check_reach()
+
+    def _check_horizon_steps(self) -> None:
+        """Each horizon step spans at least one physics step (``sim.timestep``): the loop holds a
+        torque for whole physics steps, so a shorter whole-body step predicts motion the plant
+        never resolves. A step need not be a multiple of the physics step or of the control
+        period: the node times are sampled where they fall, the loop never steps by them. The
+        SRB step counts only when there are SRB stages (alpha < 1)."""
+        ts, h = self.sim.timestep, self.horizon
+        steps = [("dt_wb", h.dt_wb)] + ([("dt_srb", h.dt_srb)] if h.n_srb else [])
+        for name, dt in steps:
+            require(
+                dt >= ts * (1.0 - INT_TOL),
+                f"horizon.{name}",
+                f"{dt!r} s is shorter than the physics step sim.timestep = {ts!r} s (a horizon "
+                "step spans at least one physics step)",
+            )
+
+    def _check_reach(self) -> None:
+        """The command is within what the walking gait can reach: in the base frame a standing
+        foot moves at -(v + wz x p) (p: its position, taken at the centre of its reachability box
+        ``constraints.reach_<side>``) for the whole ``gait.stance_time``, and it must stay in
+        the box, so that travel must fit in the box's extent along x and y. The check names the
+        velocity component at fault (``target.wz`` when the linear command alone would fit) and
+        its reachable range with the other components as commanded. The stand gait never
+        lifts a foot: its command only shapes the base references."""
+        if self.gait.kind != "walk":
+            return
+        t, c = self.gait.stance_time, self.target
+        for axis, key, value in ((0, "vx", c.vx), (1, "vy", c.vy)):
+            # per foot: the box extent along the axis and the yaw rate's lever arm (the foot's
+            # speed relative to the base along the axis is value + wz * arm)
+            feet = []
+            for side in ("left", "right"):
+                box = getattr(self.constraints, f"reach_{side}")
+                centre = [0.5 * (lo + up) for lo, up in zip(box.lower, box.upper, strict=True)]
+                arm = -centre[1] if axis == 0 else centre[0]
+                feet.append((side, box.upper[axis] - box.lower[axis], arm))
+            for side, extent, arm in feet:
+                travel = abs(value + c.wz * arm) * t
+                if travel <= extent * (1.0 + INT_TOL):
+                    continue
+                blame_wz = all(abs(value) * t <= e and a != 0.0 for _, e, a in feet)
+                lo, hi = -math.inf, math.inf
+                for _, e, a in feet:  # the blamed component's range, both feet
+                    r = e / t
+                    if blame_wz:
+                        ends = sorted(((-r - value) / a, (r - value) / a))
+                    else:
+                        ends = [-r - c.wz * a, r - c.wz * a]
+                    lo, hi = max(lo, ends[0]), min(hi, ends[1])
+                name, unit, got = ("wz", "rad/s", c.wz) if blame_wz else (key, "m/s", value)
+                raise FieldValueError(
+                    f"target.{name}",
+                    f"{got!r} {unit} is beyond the gait's reach: a standing foot would move "
+                    f"{travel:.3g} m along {'xy'[axis]} relative to the base in gait.stance_time "
+                    f"= {t!r} s, more than the {extent:.3g} m of constraints.reach_{side} "
+                    f"(reachable: target.{name} in [{lo:.3g}, {hi:.3g}] {unit} with the other "
+                    "components as commanded)",
+                )
 
     def replace_dotted(self, overrides: Mapping[str, object], where: str = "overrides") -> Config:
         """A new validated config with dotted keys replaced, e.g. ``{"horizon.alpha": 0.3}``."""
@@ -285,16 +345,9 @@ def load_config(
         file = Path(path)
         if not file.exists() and file.suffix == "" and (CONFIG_DIR / f"{file}.toml").exists():
             file = CONFIG_DIR / f"{file}.toml"
-    try:
-        with open(file, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{file}: config file not found") from None
-    except OSError as exc:
-        raise ConfigError(f"{file}: cannot read: {exc}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{file}: invalid TOML: {exc}") from exc
-    cfg = from_mapping(Config, data, str(file))
+    if not file.exists():
+        raise ConfigError(f"{file}: config file not found")
+    cfg = from_mapping(Config, read_toml(file), str(file))
     if robot_tuning:
         robot = _robot_name(cfg, overrides)
         named_by = str(file) if robot == cfg.sim.robot else overrides_source or "overrides"

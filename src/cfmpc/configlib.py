@@ -10,8 +10,10 @@ same way. Unknown keys, wrong types, non-finite numbers and out-of-range values 
 A dataclass may define ``validate(self)``; the loader calls it after construction and re-raises
 its ``ValueError`` / ``ConfigError`` with the file and field context. Raise
 :class:`FieldValueError` from ``validate`` to point at a sub-field (relative dotted name); a
-plain ``ValueError("[ClassName.]field: text")`` is mapped to that field too. This module
-imports nothing of cfmpc but its errors; :mod:`cfmpc.config` assembles the run configuration.
+plain ``ValueError("[ClassName.]field: text")`` is mapped to that field too. Every TOML file
+is read by :func:`read_toml`, whose every failure (missing, unreadable, not UTF-8, invalid
+TOML) is one line naming the file. This module imports nothing of cfmpc but its errors;
+:mod:`cfmpc.config` assembles the run configuration.
 """
 
 from __future__ import annotations
@@ -29,11 +31,12 @@ import types
 import typing
 from collections.abc import Iterable, Mapping
 from functools import cache
+from pathlib import Path
 from typing import Any, Literal, TypeVar, Union, get_args, get_origin
 
 import numpy as np
 
-from cfmpc.errors import ConfigError
+from cfmpc.errors import CfmpcError, ConfigError, one_line
 
 __all__ = [
     "FieldValueError",
@@ -46,6 +49,7 @@ __all__ = [
     "from_mapping",
     "replace_dotted",
     "parse_overrides",
+    "read_toml",
     "leaf_type",
     "to_dict",
     "to_toml",
@@ -109,6 +113,39 @@ class CostTerm(Section):
         for i, w in enumerate(self.weight):
             nonnegative(w, f"weight[{i}]")
 
+
+
+# --------------------------------------------------------------------------------------------
+# Reading TOML files
+# --------------------------------------------------------------------------------------------
+
+
+def read_toml(path: str | Path, error: type[CfmpcError] = ConfigError) -> dict[str, Any]:
+    """The table of the TOML file ``path``; every way it can fail is one ``error`` line naming
+    the file: ``<path>: file not found``, ``<path>: cannot read: <reason>``, ``<path>: not
+    UTF-8 text (...)`` (a binary file) or ``<path>: invalid TOML: <parser message>``.
+
+    Every TOML file cfmpc reads (config files, robot.toml) is read here.
+    """
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except FileNotFoundError:
+        raise error(f"{path}: file not found") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8-sig")  # a leading byte-order mark is allowed
+    except UnicodeDecodeError as exc:
+        byte = raw[exc.start]
+        raise error(
+            f"{path}: not UTF-8 text (byte 0x{byte:02x} at offset {exc.start}); a TOML file is "
+            "UTF-8 text"
+        ) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: invalid TOML: {one_line(exc)}") from None
 
 
 # --------------------------------------------------------------------------------------------

@@ -131,7 +131,7 @@ def test_wrong_type(tmp_path):
 
 def test_toml_syntax(tmp_path):
     folder = _broken(tmp_path, "robot.toml", 'base = "pelvis"', "base = ")
-    _raises(folder, "robot.toml", "syntax")
+    _raises(folder, "robot.toml", "invalid TOML")
 
 
 def test_bad_keyframe(tmp_path):

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from collections.abc import Mapping
 from pathlib import Path
 
-from cfmpc.cli.common import usage_error
+from cfmpc.cli.common import internal_error, usage_error
 from cfmpc.errors import CfmpcError
 
 __all__ = [
@@ -148,9 +147,7 @@ def _render_video(log, args: argparse.Namespace, options, robot, progress) -> st
     return f"  video: {stats.describe()}"
 
 
-def _walk_error(message: object) -> int:
-    print(f"cfmpc walk: error: {' '.join(str(message).split())}", file=sys.stderr)
-    return 2
+_WALK = "cfmpc walk"
 
 
 def _fmt(x: object, spec: str) -> str:
@@ -185,7 +182,9 @@ def cmd_walk(args: argparse.Namespace) -> int:
         if args.json:
             check_out_dir(Path(args.json).parent, "--json")
     except CfmpcError as exc:
-        return _walk_error(exc)
+        return usage_error(_WALK, exc)
+    except Exception as exc:  # one line, no traceback
+        return internal_error(_WALK, exc)
 
     viewer = open_interactive_viewer(robot, cfg) if args.viewer else None
     progress = Progress.for_cli(quiet=args.quiet)
@@ -208,17 +207,12 @@ def cmd_walk(args: argparse.Namespace) -> int:
             _render_video(res.log, args, video, robot, progress) if video is not None else None
         )
     except CfmpcError as exc:
-        return _walk_error(exc)
+        return usage_error(_WALK, exc)
     except KeyboardInterrupt:
-        print(f"cfmpc walk: interrupted; the log so far is in {out}", file=sys.stderr)
+        print(f"{_WALK}: interrupted; the log so far is in {out}", file=sys.stderr)
         return 130
     except Exception as exc:  # one line, no traceback (the log is saved by the loop)
-        if os.environ.get("CFMPC_TRACEBACK"):
-            raise
-        return _walk_error(
-            f"internal error: {type(exc).__name__}: {exc} (log in {out}; set CFMPC_TRACEBACK=1 "
-            "for the traceback)"
-        )
+        return internal_error(_WALK, exc, hint=f"log in {out}")
     finally:
         bar.close()
         if viewer is not None:
@@ -294,10 +288,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # one line, no traceback
-        if os.environ.get("CFMPC_TRACEBACK"):
-            raise
-        return usage_error(prog, f"{args.log}: internal error: {type(exc).__name__}: {exc} "
-                               "(set CFMPC_TRACEBACK=1 for the traceback)")
+        return internal_error(prog, exc, subject=args.log)
     print(f"{prog}: {args.log} ({log.n_ticks} ticks, {log.t_end:.2f} s, {log.outcome})")
     print(line)
     return 0

@@ -33,9 +33,11 @@ class HorizonConfig(Section):
     alpha: float = 0.5
     """Whole-body fraction ``n_wb / n`` in (0, 1] (-)."""
     dt_wb: float = 0.02
-    """Whole-body discretization step (s)."""
+    """Whole-body discretization step (s); at least ``sim.timestep`` (checked by
+    :class:`cfmpc.config.Config`)."""
     dt_srb: float = 0.1
-    """Single-rigid-body discretization step (s)."""
+    """Single-rigid-body discretization step (s); at least ``sim.timestep`` when there are SRB
+    stages."""
 
     def validate(self) -> None:
         """Check n >= 1, alpha in (0, 1] with an integer split, positive steps."""
@@ -136,7 +138,10 @@ class GaitConfig(Section):
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class TargetConfig(Section):
-    """Walking command. Velocities are in the base (heading) frame."""
+    """Walking command. Velocities are in the base (heading) frame; a walking gait must be able
+    to reach them within the feet's reachability boxes (checked by :class:`cfmpc.config.Config`:
+    a standing foot's travel relative to the base during ``gait.stance_time`` fits in
+    ``constraints.reach_<side>``)."""
 
     vx: float = 0.3
     """Forward base velocity (m/s)."""

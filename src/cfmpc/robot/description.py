@@ -29,13 +29,13 @@ below the command line. Errors are `RobotError("<file>: <item>: ...")`.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from cfmpc.configlib import read_toml
 from cfmpc.errors import RobotError
 from cfmpc.resources import ROBOTS, data_dir
 
@@ -190,13 +190,7 @@ def parse_description(folder: Path | str) -> RobotDescription:
     for p in (toml_path, xml_path):
         if not p.is_file():
             raise robot_error(p, p.name, "file not found")
-    try:
-        with toml_path.open("rb") as f:
-            raw = tomllib.load(f)
-    except tomllib.TOMLDecodeError as exc:
-        raise robot_error(toml_path, "syntax", " ".join(str(exc).split())) from None
-    except OSError as exc:
-        raise robot_error(toml_path, "read", str(exc)) from None
+    raw = read_toml(toml_path, RobotError)
 
     _check_keys(toml_path, "", raw, _TOP_KEYS, _OPTIONAL_KEYS)
     config = _table(toml_path, "config", raw.get("config", {}))
