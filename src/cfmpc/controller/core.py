@@ -147,6 +147,7 @@ class Controller:
         self._plan_u = np.zeros(self.solver.iterate_buffer("u").size)
         self._plan_q = np.zeros(robot.nq)
         self._program = self._build_program() if cfg.controller.tick_program else None
+        self._closed = False
         self.reset(0.0, robot.q_stand, np.zeros(nv))
 
     # ------------------------------------------------------------------ helpers
@@ -315,8 +316,22 @@ class Controller:
         tick on (the config's ``target`` is the initial command)."""
         self.references.sampler.set_target(vx, vy, wz)
 
+    def close(self) -> None:
+        """Free the compiled solver (idempotent); a closed controller's step raises
+        SolverError. ``with make_controller(robot, cfg) as controller:`` closes it too."""
+        self._closed = True
+        self.solver.close()
+
+    def __enter__(self) -> Controller:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def step(self, t: float, q: np.ndarray, v: np.ndarray) -> TickResult:
         """One control tick at time t (s) from the measured Pinocchio state: a TickResult."""
+        if self._closed:
+            raise SolverError("controller: step after close()")
         t_start = time.perf_counter()
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
@@ -412,5 +427,6 @@ class Controller:
 
 
 def make_controller(robot: Robot, cfg: Config) -> Controller:
-    """The controller `cfmpc walk` and the experiments use."""
+    """The controller `cfmpc walk` and the experiments use: :class:`Controller` for ``robot``
+    under ``cfg``, its compiled code cached in ``$CFMPC_CACHE_DIR`` or ``~/.cache/cfmpc``."""
     return Controller(robot, cfg)
