@@ -35,7 +35,6 @@ def test_the_page_has_its_examples():
     assert DOC.read_text().count("```python") == len(examples())  # every python block runs
 
 
-@pytest.mark.slow
 def test_own_loop_example_walks_and_is_the_built_in_loop(tmp_path, monkeypatch, capsys):
     from cfmpc.controller import make_controller
     from cfmpc.errors import SolverError
@@ -64,7 +63,6 @@ def test_own_loop_example_walks_and_is_the_built_in_loop(tmp_path, monkeypatch, 
     np.testing.assert_array_equal(log.final_qvel, data.qvel)
 
 
-@pytest.mark.slow
 def test_simulate_example_runs(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     ns = run_example("simulate")

@@ -1,4 +1,5 @@
-"""Fixtures for the controller tests (heron, its kinematics, its cascade parts)."""
+"""Fixtures for the controller tests: heron's kinematics and its cascade parts (heron itself
+comes from tests/conftest.py)."""
 
 from __future__ import annotations
 
@@ -7,12 +8,6 @@ from controller_parts import Parts, make_parts
 
 from cfmpc.config import load_config
 from cfmpc.kinematics import SymbolicKinematics
-from cfmpc.robot import load_robot
-
-
-@pytest.fixture(scope="session")
-def heron():
-    return load_robot("heron")
 
 
 @pytest.fixture(scope="session")

@@ -329,6 +329,7 @@ def test_cli_unwritable_out_and_bad_reports_exit_2(tmp_path, capsys):
     assert "cannot read the robustness report" in _err(capsys, "cfmpc plot")
 
 
+@pytest.mark.slow
 def test_cli_ray_local(tmp_path, monkeypatch, capsys):
     pytest.importorskip("ray", reason="Ray is not installed (pip install 'cfmpc[ray]')")
     monkeypatch.setenv("PYTHONPATH",
@@ -345,6 +346,7 @@ def test_cli_ray_local(tmp_path, monkeypatch, capsys):
 # ------------------------------------------------------------------------- the real thing
 
 
+@pytest.mark.slow
 def test_real_quick_subset_ci_sized(tmp_path, capsys):
     """`cfmpc robustness --suite quick` reduced to a friction level and one push direction:
     the real controller on the perturbed plant, the report written."""

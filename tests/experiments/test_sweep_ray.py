@@ -10,6 +10,8 @@ from sweep_fakes import TESTS_DIR, fake_walk
 from cfmpc.experiments.results import read_rows
 from cfmpc.experiments.sweep import build_base_config, build_spec, run_sweep
 
+pytestmark = pytest.mark.slow  # starts a local Ray instance
+
 ray = pytest.importorskip(
     "ray", reason="Ray is not installed (pip install 'cfmpc[ray]' to run the Ray engine test)"
 )

@@ -1,16 +1,12 @@
-"""Fixtures for the robot tests: heron, and seeded random MuJoCo states."""
+"""Fixtures for the robot tests: seeded random MuJoCo states of the robot (heron, from
+tests/conftest.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from cfmpc.robot import Robot, load_robot
-
-
-@pytest.fixture(scope="session")
-def robot() -> Robot:
-    return load_robot("heron")
+from cfmpc.robot import Robot
 
 
 def random_states(robot: Robot, n: int, seed: int):

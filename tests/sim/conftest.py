@@ -1,4 +1,5 @@
-"""Fixtures for the simulation tests: heron, the default config, a control recorder."""
+"""Fixtures for the simulation tests: the default config, a control recorder, a walk with a
+video (the robot, heron, comes from tests/conftest.py)."""
 
 from __future__ import annotations
 
@@ -13,12 +14,7 @@ import pytest
 from sim_helpers import ControlRecorder
 
 from cfmpc.config import Config, load_config
-from cfmpc.robot import Robot, load_robot
-
-
-@pytest.fixture(scope="session")
-def robot() -> Robot:
-    return load_robot("heron")
+from cfmpc.robot import Robot
 
 
 @pytest.fixture(scope="session")

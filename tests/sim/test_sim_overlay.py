@@ -77,6 +77,7 @@ def test_srb_world_is_eq11_of_the_transition_map(robot, kin):
         np.testing.assert_allclose(feet[0, s], ref[f"sole_position_{side}"], atol=1e-9)
 
 
+@pytest.mark.slow  # a 2 s walk with its video
 def test_a_walk_log_starts_at_the_measured_soles(walk_video, robot, overlay):
     """Node 0 of the WB prediction is the measured state (the soles are MuJoCo's sole sites);
     the SRB phase starts where the WB phase ends, up to the rotation eq. 11 linearises."""
@@ -104,6 +105,7 @@ def test_a_walk_log_starts_at_the_measured_soles(walk_video, robot, overlay):
         np.testing.assert_array_equal(geo.srb_contact[0], overlay.schedule.contact(t_tr))
 
 
+@pytest.mark.slow  # a 2 s walk with its video
 def test_predicted_base_path_follows_the_measured_base(walk_video, overlay):
     log = load_log(walk_video.out)
     dt = overlay.cfg.horizon.dt_wb

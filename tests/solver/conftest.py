@@ -1,5 +1,5 @@
-"""Session-wide fixtures: one cache directory per test session (each toy compiles once), the
-toy, and a short recorded heron walk."""
+"""Fixtures shared by the whole test run: one cache directory for the solver tests (each toy
+compiles once), the toy, and a short recorded heron walk."""
 
 from __future__ import annotations
 
@@ -18,14 +18,12 @@ def toy():
 
 
 @pytest.fixture(scope="session")
-def heron_walk():
+def heron_walk(heron):
     """(robot, log) of a 0.4 s default heron walk (configs/paper.toml): recorded states whose
     QPs the walk tests replay."""
     from cfmpc.config import load_config
     from cfmpc.controller import Controller
-    from cfmpc.robot import load_robot
     from cfmpc.sim.loop import simulate
 
-    robot = load_robot("heron")
     cfg = load_config().replace_dotted({"sim.duration": 0.4})
-    return robot, simulate(robot, Controller(robot, cfg), cfg)
+    return heron, simulate(heron, Controller(heron, cfg), cfg)
