@@ -8,7 +8,10 @@ from cfmpc.errors import ProblemError
 from cfmpc.lie import (
     difference,
     hat,
+    heading_xy,
     integrate,
+    matrix_quat,
+    matrix_yaw,
     quat_exp,
     quat_from_rpy,
     quat_log,
@@ -137,3 +140,52 @@ def test_quat_from_rpy_against_pinocchio():
         assert abs(np.linalg.norm(qi) - 1.0) < 1e-14
     np.testing.assert_allclose(quat_from_rpy(0.1, 0.2, rpy[:, 2])[3],
                                quat_from_rpy(0.1, 0.2, rpy[3, 2]), atol=0)  # broadcast
+
+
+def test_wxyz_order_of_product_and_exp():
+    rng = np.random.default_rng(8)
+    a, b = rng.normal(size=(2, 7, 4))
+    w = rng.normal(size=(7, 3))
+    to_wxyz = [3, 0, 1, 2]
+    np.testing.assert_array_equal(quat_mul(a[:, to_wxyz], b[:, to_wxyz], "wxyz"),
+                                  quat_mul(a, b)[:, to_wxyz])
+    np.testing.assert_array_equal(quat_mul(a[0, to_wxyz], b[0, to_wxyz], "wxyz"),
+                                  quat_mul(a[0], b[0])[to_wxyz])
+    np.testing.assert_array_equal(quat_exp(w, "wxyz"), quat_exp(w)[:, to_wxyz])
+    with pytest.raises(ValueError, match="order"):
+        quat_exp(w, "zyxw")
+    with pytest.raises(ValueError, match="order"):
+        quat_mul(a, b, "wzyx")
+
+
+def test_matrix_quat_is_mujocos_mat2quat():
+    """Every branch (positive trace, then x, y or z largest): the rotation of the result is
+    the input's, and the quaternion is MuJoCo's, sign included."""
+    mujoco = pytest.importorskip("mujoco")
+    rng = np.random.default_rng(9)
+    quats = rng.normal(size=(40, 4))
+    quats[:4] = [[1.0, 0.0, 0.0, 0.0], [0.01, 1.0, 0.1, 0.0], [0.0, -0.1, 1.0, 0.2],
+                 [0.02, 0.1, 0.2, -1.0]]  # wxyz: w, x, y, z largest in turn
+    R = quat_matrix(quats, "wxyz")
+    got = matrix_quat(R, "wxyz")
+    for Ri, gi in zip(R, got, strict=True):
+        ref = np.zeros(4)
+        mujoco.mju_mat2Quat(ref, Ri.ravel())
+        np.testing.assert_allclose(gi, ref, atol=1e-15)
+    np.testing.assert_allclose(quat_matrix(got, "wxyz"), R, atol=1e-14)
+    np.testing.assert_array_equal(matrix_quat(R), got[:, [1, 2, 3, 0]])
+    np.testing.assert_array_equal(matrix_quat(R[5], "wxyz"), got[5])
+
+
+def test_matrix_yaw_and_heading_frame_velocity():
+    rng = np.random.default_rng(10)
+    q = rng.normal(size=(20, 4))  # not normalized
+    R = quat_matrix(q)
+    psi = matrix_yaw(R)
+    np.testing.assert_allclose(psi, yaw(q), atol=1e-12)
+    assert matrix_yaw(R[0]) == psi[0]
+    for qi, Ri, vi in zip(q, R, rng.normal(size=(20, 3)), strict=True):
+        c, s = np.cos(matrix_yaw(Ri)), np.sin(matrix_yaw(Ri))
+        vw = Ri @ vi
+        np.testing.assert_allclose(heading_xy(qi, vi), [c * vw[0] + s * vw[1],
+                                                        -s * vw[0] + c * vw[1]], atol=1e-14)

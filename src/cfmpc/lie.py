@@ -30,7 +30,10 @@ __all__ = [
     "quat_exp",
     "quat_log",
     "quat_from_rpy",
+    "matrix_quat",
     "yaw",
+    "matrix_yaw",
+    "heading_xy",
     "integrate",
     "difference",
     "rechart",
@@ -40,6 +43,7 @@ __all__ = [
 #: Rotation angle (rad) below which exp / log use their series.
 SMALL_ANGLE = 1e-8
 _XYZW_OF_WXYZ = (1, 2, 3, 0)
+_WXYZ_OF_XYZW = (3, 0, 1, 2)
 
 
 def hat(w: np.ndarray) -> np.ndarray:
@@ -104,6 +108,14 @@ def _xyzw(quat: Any, order: str) -> np.ndarray:
     raise ValueError(f"quaternion order must be 'xyzw' or 'wxyz', got {order!r}")
 
 
+def _from_xyzw(q: np.ndarray, order: str) -> np.ndarray:
+    if order == "xyzw":
+        return q
+    if order == "wxyz":
+        return q[..., _WXYZ_OF_XYZW]
+    raise ValueError(f"quaternion order must be 'xyzw' or 'wxyz', got {order!r}")
+
+
 def quat_matrix_entries(x: float, y: float, z: float, w: float) -> tuple[float, ...]:
     """The 9 entries (row by row) of quat_matrix of one quaternion [x, y, z, w], as floats:
     the same operations in the same order as the batched quat_matrix."""
@@ -148,8 +160,10 @@ def _right(r: np.ndarray) -> np.ndarray:
     return np.array([[w, z, -y, x], [-z, w, x, y], [y, -x, w, z], [-x, -y, -z, w]])
 
 
-def quat_mul(a: Any, b: Any) -> np.ndarray:
-    """Hamilton products a b (..., 4) of quaternions [x, y, z, w] (broadcast)."""
+def quat_mul(a: Any, b: Any, order: str = "xyzw") -> np.ndarray:
+    """Hamilton products a b (..., 4) of quaternions (broadcast), in and out in ``order``."""
+    if order != "xyzw":
+        return _from_xyzw(quat_mul(_xyzw(a, order), _xyzw(b, order)), order)
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if a.ndim == 1 and b.ndim == 1:
         x1, y1, z1, w1 = (float(c) for c in a)
@@ -173,8 +187,10 @@ def quat_mul(a: Any, b: Any) -> np.ndarray:
     return out
 
 
-def quat_exp(w: Any) -> np.ndarray:
-    """Unit quaternions [x, y, z, w] (..., 4) of Exp(w) for rotation vectors w (..., 3) (rad)."""
+def quat_exp(w: Any, order: str = "xyzw") -> np.ndarray:
+    """Unit quaternions (..., 4) in ``order`` of Exp(w) for rotation vectors w (..., 3) (rad)."""
+    if order != "xyzw":
+        return _from_xyzw(quat_exp(w), order)
     w = np.asarray(w, dtype=float)
     th = np.sqrt(np.einsum("...i,...i->...", w, w))
     small = th < SMALL_ANGLE
@@ -213,10 +229,72 @@ def quat_from_rpy(roll: Any, pitch: Any, yaw: Any) -> np.ndarray:
     return out
 
 
+def matrix_quat(R: Any, order: str = "xyzw") -> np.ndarray:
+    """Unit quaternions (..., 4) in ``order`` of rotation matrices R (..., 3, 3).
+
+    The component of largest magnitude is taken from the diagonal (w when the trace is
+    positive, else the largest of x, y, z), the others from the off-diagonal sums and
+    differences, then the result is normalized: as MuJoCo's ``mju_mat2Quat``, sign included
+    (w >= 0 on the trace branch, else the chosen component > 0)."""
+    R = np.asarray(R, dtype=float)
+    m = R.reshape(R.shape[:-2] + (9,))
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = np.moveaxis(m, -1, 0)
+    out = np.empty(R.shape[:-2] + (4,))  # [w, x, y, z]
+    trace = r00 + r11 + r22
+    bx = (trace <= 0) & (r00 > r11) & (r00 > r22)
+    by = (trace <= 0) & ~bx & (r11 > r22)
+    bz = (trace <= 0) & ~bx & ~by
+    bw = trace > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # each branch: the chosen component c = 0.5 sqrt(1 + ...), the others (...) / (4 c)
+        branches = (
+            (bw, 0.5 * np.sqrt(1 + trace), (0, 1, 2, 3), (r21 - r12, r02 - r20, r10 - r01)),
+            (bx, 0.5 * np.sqrt(1 + r00 - r11 - r22), (1, 0, 2, 3),
+             (r21 - r12, r01 + r10, r02 + r20)),
+            (by, 0.5 * np.sqrt(1 - r00 + r11 - r22), (2, 0, 1, 3),
+             (r02 - r20, r01 + r10, r12 + r21)),
+            (bz, 0.5 * np.sqrt(1 - r00 - r11 + r22), (3, 0, 1, 2),
+             (r10 - r01, r02 + r20, r12 + r21)),
+        )
+        for mask, c, (i, j, k, ll), (a, b, d) in branches:
+            out[..., i] = np.where(mask, c, out[..., i])
+            out[..., j] = np.where(mask, 0.25 * a / c, out[..., j])
+            out[..., k] = np.where(mask, 0.25 * b / c, out[..., k])
+            out[..., ll] = np.where(mask, 0.25 * d / c, out[..., ll])
+    out /= np.linalg.norm(out, axis=-1, keepdims=True)
+    return _from_xyzw(_xyzw(out, "wxyz"), order)
+
+
 def yaw(quat: Any, order: str = "xyzw") -> np.ndarray:
     """ZYX yaw (rad) of quaternions (..., 4), any norm: the heading of the rotated x axis."""
     x, y, z, w = np.moveaxis(_xyzw(quat, order), -1, 0)
     return np.arctan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+
+
+def matrix_yaw(R: Any) -> np.ndarray:
+    """ZYX yaw (rad) of rotation matrices (..., 3, 3): atan2(R10, R00), the heading of the
+    rotated x axis."""
+    R = np.asarray(R, dtype=float)
+    return np.arctan2(R[..., 1, 0], R[..., 0, 0])
+
+
+def heading_xy(quat: Any, vec: Any) -> tuple[float, float]:
+    """(forward, lateral): the horizontal part of R vec (world) for one quaternion
+    [x, y, z, w] of any norm (its rotation R, world from body) and one body-frame 3-vector,
+    in the heading frame (world turned by the ZYX yaw of R). Plain floats, for per-tick use."""
+    qx, qy, qz, qw = np.asarray(quat, dtype=float).tolist()
+    s2 = 2.0 / (qx * qx + qy * qy + qz * qz + qw * qw)
+    # the first two rows of R (the quaternion normalized through s2)
+    r00 = 1.0 - s2 * (qy * qy + qz * qz)
+    r01, r02 = s2 * (qx * qy - qw * qz), s2 * (qx * qz + qw * qy)
+    r10, r12 = s2 * (qx * qy + qw * qz), s2 * (qy * qz - qw * qx)
+    r11 = 1.0 - s2 * (qx * qx + qz * qz)
+    v0, v1, v2 = np.asarray(vec, dtype=float).tolist()
+    vw0 = r00 * v0 + r01 * v1 + r02 * v2
+    vw1 = r10 * v0 + r11 * v1 + r12 * v2
+    psi = math.atan2(r10, r00)
+    c, s = math.cos(psi), math.sin(psi)
+    return c * vw0 + s * vw1, -s * vw0 + c * vw1
 
 
 def _check_sizes(q0: Any, dq: Any, dq_name: str, offset: int) -> tuple[np.ndarray, np.ndarray]:

@@ -40,7 +40,7 @@ from cfmpc.controller.writer import TermWriter
 from cfmpc.errors import SolverError
 from cfmpc.interfaces import TickResult
 from cfmpc.kinematics import SymbolicKinematics
-from cfmpc.lie import integrate
+from cfmpc.lie import heading_xy, integrate
 from cfmpc.ocp.cascade import build_models, build_problem
 from cfmpc.robot import Robot
 from cfmpc.solver import Solver
@@ -265,19 +265,7 @@ class Controller:
         gain = self.cfg.controller.velocity_integral_gain
         if gain <= 0.0:
             return
-        qx, qy, qz, qw = q[3:7].tolist()
-        s2 = 2.0 / (qx * qx + qy * qy + qz * qz + qw * qw)
-        # the first two rows of the base rotation (world from base; quaternion normalized)
-        r00 = 1.0 - s2 * (qy * qy + qz * qz)
-        r01, r02 = s2 * (qx * qy - qw * qz), s2 * (qx * qz + qw * qy)
-        r10, r12 = s2 * (qx * qy + qw * qz), s2 * (qy * qz - qw * qx)
-        r11 = 1.0 - s2 * (qx * qx + qz * qz)
-        v0, v1, v2 = v[:3].tolist()
-        vw0 = r00 * v0 + r01 * v1 + r02 * v2
-        vw1 = r10 * v0 + r11 * v1 + r12 * v2
-        yaw = math.atan2(r10, r00)
-        c, s = math.cos(yaw), math.sin(yaw)
-        meas = (c * vw0 + s * vw1, -s * vw0 + c * vw1)
+        meas = heading_xy(q[3:7], v[:3])  # R v (world) in the heading frame
         ctl = self.cfg.controller
         k = gain * ctl.period
         off = self.references.velocity_offset.tolist()
