@@ -16,7 +16,9 @@ from cfmpc.kinematics import (
     BASE_QUANTITIES,
     SIDE_QUANTITIES,
     SymbolicKinematics,
+    errors_vs_pinocchio,
     max_error_vs_pinocchio,
+    random_state,
 )
 from cfmpc.lie import difference, integrate
 
@@ -56,7 +58,7 @@ def _states(kin: SymbolicKinematics, n: int, seed: int) -> list[tuple[np.ndarray
     """Random states; rotation scales 0 / Taylor branch / branch edge / large."""
     rng = np.random.default_rng(seed)
     scales = [0.0, 1e-7, 2e-2, 1.0, 2.0] + [1.0] * n
-    return [kin.random_state(rng, rot_scale=scales[k]) for k in range(n)]
+    return [random_state(kin, rng, rot_scale=scales[k]) for k in range(n)]
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -67,7 +69,7 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 # against Pinocchio
 # --------------------------------------------------------------------------------------------
 def test_every_quantity_matches_pinocchio(kin: SymbolicKinematics) -> None:
-    model = kin._model
+    model = kin.model
     data = model.createData()
     for q0, dq, v in _states(kin, 12, seed=1):
         q = integrate(q0, dq)
@@ -111,7 +113,7 @@ def test_every_quantity_matches_pinocchio(kin: SymbolicKinematics) -> None:
 
 
 def test_max_error_vs_pinocchio(kin: SymbolicKinematics) -> None:
-    err = kin.max_error_vs_pinocchio(n_samples=20, seed=0)
+    err = errors_vs_pinocchio(kin, n_samples=20, seed=0)
     expected = {*BASE_QUANTITIES, *SIDE_QUANTITIES, "sole_jacobian", "integrate", "difference"}
     assert set(err) == expected
     assert all(e < TOL for e in err.values()), err
@@ -124,7 +126,7 @@ def test_max_error_vs_pinocchio_on_robot() -> None:
 
 def test_position_jacobian_at_dq_zero_is_pinocchio_jacobian(kin: SymbolicKinematics) -> None:
     """At dq = 0, d(sole position)/d(dq) and d(sole rotation)/d(dq) are J_LWA (q0)."""
-    model = kin._model
+    model = kin.model
     data = model.createData()
     dq, q0 = ca.SX.sym("dq", kin.nv), ca.SX.sym("q0", kin.nq)
     side = kin.sides[0]
@@ -214,7 +216,7 @@ def test_integrate_matches_definition_and_difference_inverts_it(kin: SymbolicKin
         assert abs(np.linalg.norm(q[3:7]) - 1) < 1e-14
         assert np.allclose(difference(q0, q), dq, atol=1e-12)
         # the other way round: integrate(q0, difference(q0, q1)) is q1 up to the quaternion sign
-        q1 = pin.randomConfiguration(kin._model)
+        q1 = pin.randomConfiguration(kin.model)
         q1[:3] = np.random.default_rng(0).uniform(-1, 1, 3)
         back = integrate(q0, difference(q0, q1))
         sign = np.sign(back[3:7] @ q1[3:7])
@@ -236,7 +238,7 @@ def test_symbolic_configuration_matches_integrate(kin: SymbolicKinematics) -> No
 def test_rate_of_q0_plus_tv_is_pinocchio_velocity(kin: SymbolicKinematics) -> None:
     """d/dt q0 (+) (t v) at t = 0 is v in Pinocchio's sense (central differences, h = 1e-5:
     error ~ h^2 |v|^3 ~ 1e-9 plus eps / h ~ 1e-11)."""
-    model = kin._model
+    model = kin.model
     data = model.createData()
     h = 1e-5
     for q0, _, v in _states(kin, 5, seed=8):
@@ -329,7 +331,7 @@ def test_supported_hand_built_model_matches_pinocchio() -> None:
     axis = np.array([0.3, -0.5, 0.8])
     model = _model_with(pin.JointModelRevoluteUnaligned(axis / np.linalg.norm(axis)))
     kin = SymbolicKinematics(model, SOLE, SOLE, sides=("left",))
-    assert max(kin.max_error_vs_pinocchio(n_samples=8).values()) < TOL
+    assert max(errors_vs_pinocchio(kin, n_samples=8).values()) < TOL
 
 
 def test_fixed_base_model_raises() -> None:

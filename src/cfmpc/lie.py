@@ -3,7 +3,7 @@
 Quaternions are stored ``[x, y, z, w]`` (Pinocchio's order) unless a function takes
 ``order="wxyz"`` (MuJoCo's order). Batched functions take leading dimensions (..., 4) or
 (..., 3); 1-D inputs take scalar fast paths where a per-tick call needs them. The symbolic
-(CasADi SX) twins live in :mod:`cfmpc.kinematics`.
+(CasADi SX) twins live in :mod:`cfmpc.kinematics.sx_lie`.
 
 Local coordinates (see :mod:`cfmpc.kinematics`): q = q0 (+) dq with base position
 p0 + R0 dp, base rotation R0 Exp(dtheta) and joints qj0 + dqj. Each MPC tick moves q0, so

@@ -39,7 +39,7 @@ class RigidBodyDynamics:
 
     def __init__(self, kin: SymbolicKinematics) -> None:
         self.kin = kin
-        model: pin.Model = kin._model
+        model: pin.Model = kin.model
         self._model = model
         self._inertias = []
         for i in range(1, model.njoints):
@@ -54,7 +54,7 @@ class RigidBodyDynamics:
         """M, n, mass, com, inertia_com (see the module docstring) at (q0, v0)."""
         kin, nv = self.kin, self.kin.nv
         vs = SX.sym("v", nv)  # for the partial velocities (the terms are linear in v)
-        vel = kin._velocities(SX.zeros(nv), vs, q0)
+        vel = kin.velocity_graph(SX.zeros(nv), vs, q0)
         g = vel.poses
         R_b, _ = g.base()
         grav = ca.mtimes(R_b.T, SX(ca.DM(self._gravity)))
@@ -62,7 +62,7 @@ class RigidBodyDynamics:
         # joint rates as the direction of q0 (the bodies' relative poses depend on the angles)
         qdot = SX.zeros(kin.nq)
         for j in range(2, self._model.njoints):
-            jt = kin._joints[j]
+            jt = kin.joint(j)
             qdot[jt.iq] = v0[jt.iv]
         M = SX(ca.DM(np.diag(self._armature)))
         n = SX.zeros(nv)
@@ -94,14 +94,14 @@ class RigidBodyDynamics:
         """LOCAL 6 x nv Jacobian of frame ``fid`` (``pinocchio.getFrameJacobian``, LOCAL)."""
         kin, nv = self.kin, self.kin.nv
         vs = SX.sym("v", nv)
-        vel = kin._velocities(SX.zeros(nv), vs, q0)
+        vel = kin.velocity_graph(SX.zeros(nv), vs, q0)
         R_f, p_f = vel.poses.frame_rel(fid)
-        lin, ang = vel.point_velocity(kin._frame(fid)[0], p_f)
+        lin, ang = vel.point_velocity(kin.frame_placement(fid)[0], p_f)
         return ca.jacobian(ca.vertcat(ca.mtimes(R_f.T, lin), ca.mtimes(R_f.T, ang)), vs)
 
     def frame_rotation(self, q0: SX, fid: int) -> SX:
         """World rotation of frame ``fid`` (3 x 3)."""
-        return self.kin._poses(SX.zeros(self.kin.nv), q0).frame_rotation(fid)
+        return self.kin.pose_graph(SX.zeros(self.kin.nv), q0).frame_rotation(fid)
 
 
 def cholesky_factor(M: SX) -> SX:

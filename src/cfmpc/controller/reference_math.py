@@ -15,12 +15,14 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from cfmpc.kinematics import (
-    SymbolicKinematics,
+from cfmpc.kinematics import SymbolicKinematics
+from cfmpc.kinematics.sx_lie import (
+    matrix_yaw_sx,
     quat_from_rpy_sx,
     quat_log_sx,
     quat_matrix_sx,
     quat_mul_sx,
+    roll_pitch_sx,
 )
 from cfmpc.ocp.terms.base import tick_field_shape
 from cfmpc.solver.compiled import sx_array, sx_flat
@@ -97,10 +99,9 @@ def _clip(x, lo, hi):
     return ca.fmin(ca.fmax(x, lo), hi)
 
 
-def _atan2_tilt(R) -> tuple[ca.SX, ca.SX]:
+def _tilt(R) -> tuple[ca.SX, ca.SX]:
     """ZYX (roll, pitch) of a rotation matrix (rad)."""
-    return (ca.atan2(R[2, 1], R[2, 2]),
-            ca.atan2(-R[2, 0], ca.sqrt(R[2, 1] ** 2 + R[2, 2] ** 2)))
+    return roll_pitch_sx(R[2, 0], R[2, 1], R[2, 2])
 
 
 def tick_function(kin: SymbolicKinematics, c: ReferenceConstants,
@@ -125,7 +126,7 @@ def tick_function(kin: SymbolicKinematics, c: ReferenceConstants,
     ground = []
     for side in SIDES:
         z = kin.sole_position(c.dt_wb * v0, q0, side)[2]
-        roll, pitch = _atan2_tilt(kin.sole_rotation(c.dt_wb * v0, q0, side))
+        roll, pitch = _tilt(kin.sole_rotation(c.dt_wb * v0, q0, side))
         touching = z <= c.touch_height
         ground.append([_clip(z, -c.ground_height, 0.0),
                        ca.if_else(touching, _clip(roll, -c.ground_angle, c.ground_angle), 0.0),
@@ -142,8 +143,8 @@ def tick_function(kin: SymbolicKinematics, c: ReferenceConstants,
 
     # base pose and velocity references (References.base_refs)
     R0 = quat_matrix_sx(q0[3:7] / ca.norm_2(q0[3:7]))
-    yaw0 = ca.atan2(R0[1, 0], R0[0, 0])
-    roll0, pitch0 = _atan2_tilt(R0)
+    yaw0 = matrix_yaw_sx(R0)
+    roll0, pitch0 = _tilt(R0)
     t = m["t"]
     if c.approach_time is None:
         decay, rate = ca.SX.zeros(n1), ca.SX.zeros(n1)
