@@ -42,7 +42,7 @@ from cfmpc.interfaces import TickResult
 from cfmpc.kinematics import SymbolicKinematics
 from cfmpc.lie import heading_xy, integrate
 from cfmpc.ocp.cascade import build_models, build_problem
-from cfmpc.robot import Robot
+from cfmpc.robot import SIDES, Robot
 from cfmpc.solver import Solver
 from cfmpc.solver.compiled import CompiledFunction
 from cfmpc.solver.program import Call, Check, Copy, TickProgram
@@ -50,7 +50,6 @@ from cfmpc.solver.solver import ITER_COLUMNS, Timing
 
 __all__ = ["Controller", "make_controller"]
 
-SIDES = ("left", "right")
 _TIMING_FIELDS = tuple(f.name for f in dataclasses.fields(Timing))
 _TIMING_KEYS = tuple((f"solver_{k}", k) for k in _TIMING_FIELDS)
 

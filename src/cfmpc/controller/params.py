@@ -20,13 +20,12 @@ import pinocchio as pin
 from cfmpc.errors import CfmpcError
 from cfmpc.kinematics import SymbolicKinematics
 from cfmpc.rigid_body import RigidBodyDynamics, cholesky_factor, column_solve_function
-from cfmpc.robot import Robot
+from cfmpc.robot import SIDES, Robot
 from cfmpc.solver.compiled import CompiledFunction
 from cfmpc.solver.program import Call
 
 __all__ = ["Linearization"]
 
-SIDES = ("left", "right")
 _LOCAL = pin.ReferenceFrame.LOCAL
 
 

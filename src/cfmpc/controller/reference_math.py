@@ -25,12 +25,12 @@ from cfmpc.kinematics.sx_lie import (
     roll_pitch_sx,
 )
 from cfmpc.ocp.terms.base import tick_field_shape
+from cfmpc.robot import SIDES
 from cfmpc.solver.compiled import sx_array, sx_flat
 
 __all__ = ["ReferenceConstants", "TICK_INPUTS", "TICK_OUTPUTS", "GAIT_FIELDS", "tick_function",
            "swing_xy_shape"]
 
-SIDES = ("left", "right")
 
 #: Inputs of the tick function, in order: name -> shape key (see _shapes).
 TICK_INPUTS = ("q0", "v0", "jc_left", "jc_right", "sole_rot_left", "sole_rot_right", "t",

@@ -27,13 +27,12 @@ from cfmpc.controller.reference_math import (
 from cfmpc.errors import RobotError
 from cfmpc.gait.reference import GaitReference, HorizonSampler
 from cfmpc.kinematics import SymbolicKinematics
-from cfmpc.robot import Robot
+from cfmpc.robot import SIDES, Robot
 from cfmpc.solver.compiled import CompiledFunction
 from cfmpc.solver.program import Call
 
 __all__ = ["Tick", "References", "swing_xy_shape"]
 
-SIDES = ("left", "right")
 
 #: Positions in TICK_INPUTS of what References.load_commanded writes, in its order.
 _COMMANDED_AT = tuple(TICK_INPUTS.index(n) for n in (

@@ -17,6 +17,7 @@ from cfmpc.errors import ProblemError, RobotError
 from cfmpc.kinematics.graphs import PoseGraph, VelocityGraph
 from cfmpc.kinematics.joints import Joint
 from cfmpc.kinematics.sx_lie import clean
+from cfmpc.robot.description import SIDES
 
 __all__ = ["BASE_QUANTITIES", "SIDE_QUANTITIES", "SymbolicKinematics"]
 
@@ -63,7 +64,7 @@ class SymbolicKinematics:
         model: pin.Model,
         sole_frames: Mapping[str, str | int],
         hip_frames: Mapping[str, str | int],
-        sides: Sequence[str] = ("left", "right"),
+        sides: Sequence[str] = SIDES,
     ) -> None:
         if model.njoints < 2:
             raise RobotError("the Pinocchio model has no joints: need a free-flyer root")

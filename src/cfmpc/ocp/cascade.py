@@ -53,7 +53,7 @@ from cfmpc.ocp.terms import (
     expand_weight,
 )
 from cfmpc.ocp.wrench_cone import wrench_cone_matrix
-from cfmpc.robot import Robot
+from cfmpc.robot import SIDES, Robot
 
 __all__ = [
     "CascadeModels",
@@ -64,8 +64,6 @@ __all__ = [
     "wb_param_layout",
     "srb_param_layout",
 ]
-
-SIDES = ("left", "right")
 
 
 class Config(Protocol):
@@ -135,7 +133,6 @@ def srb_param_layout(nq: int) -> Layout:
     contact (left, right: 1.0 in contact, 0.0 in swing; a swing foot's wrench does not act)."""
     return Layout([("q0", nq), ("mass", 1), ("inertia_inv", 9), ("com", 3), ("contact", 2)],
                   name="p_srb")
-
 
 
 @dataclass

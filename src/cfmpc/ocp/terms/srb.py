@@ -12,7 +12,6 @@ import numpy as np
 
 from cfmpc.ocp.terms.base import Build, ConstraintSpec, CostSpec, WeightSpec, repeat_cols, select
 from cfmpc.ocp.terms.wb import (
-    SIDES,
     _slack,
     base_pose_spec,
     base_vel_spec,
@@ -20,6 +19,7 @@ from cfmpc.ocp.terms.wb import (
     fz_spec,
     wrench_spec,
 )
+from cfmpc.robot import SIDES
 
 __all__ = ["SRB_COSTS", "SRB_CONSTRAINTS", "foot_world_height"]
 

@@ -20,11 +20,11 @@ from cfmpc.ocp.terms.base import (
     select,
 )
 from cfmpc.ocp.wrench_cone import WRENCH_CONE_ROWS
+from cfmpc.robot import SIDES
 
-__all__ = ["WB_COSTS", "WB_CONSTRAINTS", "SIDES", "base_pose_residual", "base_pose_spec",
+__all__ = ["WB_COSTS", "WB_CONSTRAINTS", "base_pose_residual", "base_pose_spec",
            "base_vel_spec", "wrench_spec"]
 
-SIDES = ("left", "right")
 _INF = np.inf
 
 
