@@ -30,7 +30,6 @@ from typing import Literal
 
 from cfmpc.configlib import (
     INT_TOL,
-    CostTerm,
     FieldValueError,
     Section,
     config_hash,
@@ -46,7 +45,15 @@ from cfmpc.configlib import (
 )
 from cfmpc.errors import ConfigError, RobotError
 from cfmpc.gait.config import GaitConfig, HorizonConfig, TargetConfig
-from cfmpc.ocp.config import ConstraintsConfig, CostConfig, ReachBox, Slack, SRBCost, WBCost
+from cfmpc.ocp.config import (
+    ConstraintsConfig,
+    CostConfig,
+    CostWeights,
+    ReachBox,
+    Slack,
+    SRBCost,
+    WBCost,
+)
 from cfmpc.resources import CONFIGS, data_dir
 from cfmpc.robot.description import TOML_NAME, parse_description, resolve_robot_folder
 from cfmpc.solver.options import SolverOptions
@@ -58,7 +65,7 @@ __all__ = [
     "HorizonConfig",
     "GaitConfig",
     "TargetConfig",
-    "CostTerm",
+    "CostWeights",
     "WBCost",
     "SRBCost",
     "CostConfig",

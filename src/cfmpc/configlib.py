@@ -39,7 +39,6 @@ __all__ = [
     "FieldValueError",
     "Section",
     "check_fields",
-    "CostTerm",
     "require",
     "positive",
     "nonnegative",
@@ -91,24 +90,6 @@ def positive(value: float, field: str) -> None:
 
 def nonnegative(value: float, field: str) -> None:
     require(value >= 0.0, field, f"must be >= 0, got {value!r}")
-
-
-
-@dataclasses.dataclass(frozen=True, slots=True)
-class CostTerm(Section):
-    """One named least-squares residual: diagonal ``weight`` entries, switchable by ``enabled``."""
-
-    weight: tuple[float, ...]
-    """Diagonal weights (units: 1 / residual unit squared); see the table for the length."""
-    enabled: bool = True
-    """False drops the residual from the OCP entirely."""
-
-    def validate(self) -> None:
-        """Check a non-empty, non-negative weight vector."""
-        require(len(self.weight) >= 1, "weight", "must have at least one entry")
-        for i, w in enumerate(self.weight):
-            nonnegative(w, f"weight[{i}]")
-
 
 
 # --------------------------------------------------------------------------------------------

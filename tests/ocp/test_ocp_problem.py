@@ -9,10 +9,10 @@ import pytest
 from cfmpc.errors import CfmpcError, ProblemError, SolverError
 from cfmpc.ocp import (
     ConstraintBlock,
-    CostTerm,
     Layout,
     Phase,
     Problem,
+    ResidualBlock,
     SlackSpec,
     StageModel,
     solve_ipopt,
@@ -86,7 +86,7 @@ def test_layout_size_checks_at_build_time():
     with pytest.raises(ProblemError, match="declared size 2, residual has 1"):
         a.add_cost("bad", a.X["q"], size=2)
     with pytest.raises(ProblemError, match="weight"):
-        CostTerm("w", a.x, weight=[1.0, 2.0, 3.0])
+        ResidualBlock("w", a.x, weight=[1.0, 2.0, 3.0])
     with pytest.raises(ProblemError, match="declared size 3"):
         ConstraintBlock("h", a.x, -1.0, 1.0, size=3)
     with pytest.raises(ProblemError, match="lower > upper"):

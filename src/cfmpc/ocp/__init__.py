@@ -9,12 +9,12 @@ solver form its expression allows), chain them into phases and a terminal stage,
 from cfmpc.ocp.data import FIELDS, ProblemData
 from cfmpc.ocp.ipopt import IpoptResult, solve_ipopt
 from cfmpc.ocp.layout import Layout
-from cfmpc.ocp.model import KINDS, ConstraintBlock, CostTerm, SlackSpec, StageModel
+from cfmpc.ocp.model import KINDS, ConstraintBlock, ResidualBlock, SlackSpec, StageModel
 from cfmpc.ocp.problem import Phase, Problem, StageInfo
 
 __all__ = [
     "Layout",
-    "CostTerm",
+    "ResidualBlock",
     "SlackSpec",
     "ConstraintBlock",
     "KINDS",

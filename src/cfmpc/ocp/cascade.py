@@ -48,8 +48,8 @@ from cfmpc.ocp.terms import (
     WB_CONSTRAINTS,
     WB_COSTS,
     Build,
-    ConstraintSpec,
-    CostSpec,
+    ConstraintDefinition,
+    CostDefinition,
     expand_weight,
 )
 from cfmpc.ocp.wrench_cone import wrench_cone_matrix
@@ -66,7 +66,7 @@ __all__ = [
 ]
 
 
-class Config(Protocol):
+class CascadeSettings(Protocol):
     """The sections the cascade is built from (the run's :class:`cfmpc.config.Config` has
     them)."""
 
@@ -97,7 +97,7 @@ class ContactGeometry:
     cone_floor: float
 
 
-def contact_geometry(robot: Robot, cfg: Config) -> ContactGeometry:
+def contact_geometry(robot: Robot, cfg: CascadeSettings) -> ContactGeometry:
     """Wrench-cone geometry from the robot's foot size and the constraint config."""
     c = cfg.constraints
     sizes = {tuple(robot.foot_size[s]) for s in SIDES}
@@ -153,17 +153,17 @@ class CascadeModels:
     dt_wb: float
     dt_srb: float
     geometry: ContactGeometry
-    terms: dict[str, tuple[tuple[CostSpec, ...], tuple[ConstraintSpec, ...]]]
+    terms: dict[str, tuple[tuple[CostDefinition, ...], tuple[ConstraintDefinition, ...]]]
     weights: dict[str, dict[str, np.ndarray]]
 
 
-def _add_terms(m: StageModel, build: Build, costs: tuple[CostSpec, ...],
-               constraints: tuple[ConstraintSpec, ...], table: Any, prefix: str, cfg: Config,
-               weights: dict[str, np.ndarray], *, inputs: bool
-               ) -> tuple[tuple[CostSpec, ...], tuple[ConstraintSpec, ...]]:
+def _add_terms(m: StageModel, build: Build, costs: tuple[CostDefinition, ...],
+               constraints: tuple[ConstraintDefinition, ...], table: Any, prefix: str,
+               cfg: CascadeSettings, weights: dict[str, np.ndarray], *, inputs: bool
+               ) -> tuple[tuple[CostDefinition, ...], tuple[ConstraintDefinition, ...]]:
     """Add the enabled terms of a phase to a model (``inputs=False``: the state-only ones)."""
     nj = build.robot.nj
-    used_c: list[CostSpec] = []
+    used_c: list[CostDefinition] = []
     for spec in costs:
         if spec.inputs and not inputs:
             continue
@@ -181,7 +181,7 @@ def _add_terms(m: StageModel, build: Build, costs: tuple[CostSpec, ...],
                     raise ConfigError(f"robot '{build.robot.name}': {exc}") from None
         m.add_cost(spec.name, res, weight=weights[keys[0]])
         used_c.append(spec)
-    used_g: list[ConstraintSpec] = []
+    used_g: list[ConstraintDefinition] = []
     for spec in constraints:
         if (spec.inputs and not inputs) or (spec.enabled and not spec.enabled(cfg.constraints)):
             continue
@@ -193,7 +193,7 @@ def _add_terms(m: StageModel, build: Build, costs: tuple[CostSpec, ...],
     return tuple(used_c), tuple(used_g)
 
 
-def _wb_model(name: str, robot: Robot, kin: SymbolicKinematics, cfg: Config,
+def _wb_model(name: str, robot: Robot, kin: SymbolicKinematics, cfg: CascadeSettings,
               geo: ContactGeometry, weights: dict[str, np.ndarray], *, inputs: bool
               ) -> tuple[StageModel, Any]:
     nj, nv, nq = robot.nj, robot.nv, robot.nq
@@ -225,7 +225,7 @@ def _srb_layouts(nq: int) -> tuple[Layout, Layout, Layout]:
     return x, u, srb_param_layout(nq)
 
 
-def _srb_model(name: str, robot: Robot, cfg: Config, geo: ContactGeometry,
+def _srb_model(name: str, robot: Robot, cfg: CascadeSettings, geo: ContactGeometry,
                weights: dict[str, np.ndarray], *, inputs: bool) -> tuple[StageModel, Any]:
     x, u, p = _srb_layouts(robot.nq)
     m = StageModel(name, x, u if inputs else None, p, forms=cfg.constraints.forms)
@@ -256,7 +256,7 @@ def _srb_model(name: str, robot: Robot, cfg: Config, geo: ContactGeometry,
     return m, terms
 
 
-def build_models(robot: Robot, cfg: Config, kin: SymbolicKinematics | None = None
+def build_models(robot: Robot, cfg: CascadeSettings, kin: SymbolicKinematics | None = None
                  ) -> CascadeModels:
     """The WB, transition, SRB and terminal stage models of ``cfg`` for ``robot``."""
     kin = kin or SymbolicKinematics.from_robot(robot)

@@ -7,14 +7,32 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any, ClassVar, Literal
 
-from cfmpc.configlib import CostTerm, Section, nonnegative, positive, require
+from cfmpc.configlib import Section, nonnegative, positive, require
 from cfmpc.ocp.terms import JOINTS, SRB_COSTS, WB_COSTS, term_table
 
-__all__ = ["WBCost", "SRBCost", "CostConfig", "ReachBox", "Slack", "ConstraintsConfig"]
+__all__ = ["CostWeights", "WBCost", "SRBCost", "CostConfig", "ReachBox", "Slack",
+           "ConstraintsConfig"]
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class CostWeights(Section):
+    """The config entry of one cost term (``cost.<phase>.<key>``): its diagonal ``weight``
+    entries, and ``enabled`` to switch it off."""
+
+    weight: tuple[float, ...]
+    """Diagonal weights (units: 1 / residual unit squared); see the table for the length."""
+    enabled: bool = True
+    """False drops the residual from the OCP entirely."""
+
+    def validate(self) -> None:
+        """Check a non-empty, non-negative weight vector."""
+        require(len(self.weight) >= 1, "weight", "must have at least one entry")
+        for i, w in enumerate(self.weight):
+            nonnegative(w, f"weight[{i}]")
 
 
 class _CostTable(Section):
-    """Shared behaviour of the cost tables (one :class:`CostTerm` field per weight entry of the
+    """Shared behaviour of the cost tables (one :class:`CostWeights` field per weight entry of the
     phase's terms in :mod:`cfmpc.ocp.terms`)."""
 
     __slots__ = ()
@@ -24,7 +42,7 @@ class _CostTable(Section):
     def validate(self) -> None:
         """Check each entry's weight length against the term's allowed sizes."""
         for name, spec in self._SPECS.items():
-            term: CostTerm = getattr(self, name)
+            term: CostWeights = getattr(self, name)
             n = len(term.weight)
             if JOINTS in spec.sizes:
                 continue  # 1 or n_j: checked against the robot when the problem is built
@@ -44,17 +62,17 @@ class _CostTable(Section):
 
 
 def _cost_table(cls_name: str, prefix: str, costs: tuple[Any, ...], doc: str) -> type:
-    """A frozen config dataclass with one CostTerm field per weight entry of ``costs``,
+    """A frozen config dataclass with one CostWeights field per weight entry of ``costs``,
     defaulting to the terms' Table I values."""
     specs = term_table(costs)
 
     def default(w: Any) -> Any:
-        return dataclasses.field(default_factory=lambda: CostTerm(weight=tuple(
+        return dataclasses.field(default_factory=lambda: CostWeights(weight=tuple(
             float(x) for x in w.default)))
 
     cls = dataclasses.make_dataclass(
         cls_name,
-        [(key, CostTerm, default(w)) for key, w in specs.items()],
+        [(key, CostWeights, default(w)) for key, w in specs.items()],
         bases=(_CostTable,),
         frozen=True,
         slots=True,

@@ -5,7 +5,7 @@ out by :class:`~cfmpc.ocp.layout.Layout`) and collects, by name,
 
 - the discrete dynamics ``x_next = f(x, u, p)`` (the next stage's state, which may belong to
   another model: a transition such as x_wb(36) -> x_srb(18) with an empty input),
-- nonlinear least-squares cost terms ``CostTerm(name, residual, weight)``: the stage cost is
+- nonlinear least-squares cost terms ``ResidualBlock(name, residual, weight)``: the stage cost is
   ``0.5 * sum_t (r_t - ref_t)^T W_t (r_t - ref_t)`` (acados' NONLINEAR_LS convention, Gauss-Newton
   Hessian); the stage residual y is the concatenation of the terms, W the block diagonal,
 - constraint blocks ``ConstraintBlock(name, expr, lower, upper, slack)``:
@@ -32,7 +32,7 @@ import numpy as np
 from cfmpc.errors import ProblemError
 from cfmpc.ocp.layout import Layout
 
-__all__ = ["CostTerm", "SlackSpec", "ConstraintBlock", "KINDS", "KIND_FIELDS", "StageModel",
+__all__ = ["ResidualBlock", "SlackSpec", "ConstraintBlock", "KINDS", "KIND_FIELDS", "StageModel",
            "detect_kind"]
 
 
@@ -62,8 +62,9 @@ def _vector(value: Any, n: int, what: str) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class CostTerm:
-    """One named residual of a stage's least-squares cost.
+class ResidualBlock:
+    """One named block of a stage's stacked least-squares residual y: a cost term as the stage
+    model compiles it.
 
     residual: CasADi column expression of the model's x, u, p.
     weight: default weight W_t: a scalar, a vector (the diagonal, one per residual element) or a
@@ -296,7 +297,7 @@ class StageModel:
         self.U: dict[str, Any] = self.u_layout.split(self.u)
         self.P: dict[str, Any] = self.p_layout.split(self.p)
         self._dynamics: _Dynamics | None = None
-        self._costs: dict[str, CostTerm] = {}
+        self._costs: dict[str, ResidualBlock] = {}
         self._constraints: dict[str, ConstraintBlock] = {}
 
     # ------------------------------------------------------------------ sizes
@@ -328,17 +329,17 @@ class StageModel:
 
     def add_cost(
         self,
-        name: str | CostTerm,
+        name: str | ResidualBlock,
         residual: Any = None,
         weight: Any = 1.0,
         reference: Any = 0.0,
         size: int | None = None,
-    ) -> CostTerm:
-        """Add a cost term (or a ready :class:`CostTerm`); names are unique per model."""
+    ) -> ResidualBlock:
+        """Add a cost term (or a ready :class:`ResidualBlock`); names are unique per model."""
         term = (
             name
-            if isinstance(name, CostTerm)
-            else CostTerm(name, residual, weight, reference, size)
+            if isinstance(name, ResidualBlock)
+            else ResidualBlock(name, residual, weight, reference, size)
         )
         if term.name in self._costs:
             raise ProblemError(f"model '{self.name}': cost term '{term.name}' added twice")
@@ -412,7 +413,7 @@ class StageModel:
         return None if self._dynamics is None else self._dynamics.target
 
     @property
-    def cost_terms(self) -> tuple[CostTerm, ...]:
+    def cost_terms(self) -> tuple[ResidualBlock, ...]:
         """Cost terms in insertion order."""
         return tuple(self._costs.values())
 

@@ -9,8 +9,8 @@ per-tick writing are derived from them.
 from cfmpc.ocp.terms.base import (
     JOINTS,
     Build,
-    ConstraintSpec,
-    CostSpec,
+    ConstraintDefinition,
+    CostDefinition,
     WeightSpec,
     expand_weight,
     term_table,
@@ -18,5 +18,6 @@ from cfmpc.ocp.terms.base import (
 from cfmpc.ocp.terms.srb import SRB_CONSTRAINTS, SRB_COSTS
 from cfmpc.ocp.terms.wb import WB_CONSTRAINTS, WB_COSTS
 
-__all__ = ["JOINTS", "Build", "ConstraintSpec", "CostSpec", "WeightSpec", "expand_weight",
-           "term_table", "WB_COSTS", "WB_CONSTRAINTS", "SRB_COSTS", "SRB_CONSTRAINTS"]
+__all__ = ["JOINTS", "Build", "ConstraintDefinition", "CostDefinition", "WeightSpec",
+           "expand_weight", "term_table", "WB_COSTS", "WB_CONSTRAINTS", "SRB_COSTS",
+           "SRB_CONSTRAINTS"]

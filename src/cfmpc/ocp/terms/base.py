@@ -1,8 +1,8 @@
 """Term objects: one named cost residual or constraint, with everything that depends on it.
 
-A :class:`CostSpec` holds a residual's name, its config weights (names, defaults, allowed
+A :class:`CostDefinition` holds a residual's name, its config weights (names, defaults, allowed
 lengths, units), whether it uses the input, its CasADi residual and its per-tick reference (and
-per-node weight) writers. A :class:`ConstraintSpec` holds a constraint's name, its CasADi
+per-node weight) writers. A :class:`ConstraintDefinition` holds a constraint's name, its CasADi
 expression, default bounds, softening and its per-tick bound writer; its solver form (box,
 linear, nonlinear) follows from the expression (:func:`cfmpc.ocp.model.detect_kind`). The
 config tables, the stage models and the controller's per-tick writing are all derived from
@@ -25,8 +25,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["JOINTS", "TICK_FIELDS", "tick_field_shape", "WeightSpec", "CostSpec",
-           "ConstraintSpec", "Build", "expand_weight", "term_table", "select", "repeat_cols"]
+__all__ = ["JOINTS", "TICK_FIELDS", "tick_field_shape", "WeightSpec", "CostDefinition",
+           "ConstraintDefinition", "Build", "expand_weight", "term_table", "select", "repeat_cols"]
 
 #: Marker in WeightSpec.sizes: 1 (broadcast) or one value per joint.
 JOINTS = "joints"
@@ -114,8 +114,8 @@ Writer = Callable[[Any, slice], np.ndarray]
 
 
 @dataclass(frozen=True)
-class CostSpec:
-    """A named least-squares residual of one phase.
+class CostDefinition:
+    """The registry's definition of one cost term of a phase: a named least-squares residual.
 
     weights: its config entries (usually one, named like the term); per_foot: the weights
     apply to each foot's half of the residual; inputs: the residual uses u (left out of the
@@ -134,8 +134,9 @@ class CostSpec:
 
 
 @dataclass(frozen=True)
-class ConstraintSpec:
-    """A named constraint block of one phase: ``lower <= expr <= upper``.
+class ConstraintDefinition:
+    """The registry's definition of one constraint block of a phase: ``lower <= expr <=
+    upper``.
 
     expr(build) -> SX; bounds(build) -> (lower, upper) defaults (+-inf open a side);
     slack(constraints config) -> SlackSpec-like (l1, l2) or None for a hard constraint;
@@ -171,7 +172,7 @@ def expand_weight(values: Any, spec: WeightSpec, block: int, per_foot: bool, nj:
     return np.tile(w, 2) if per_foot else w
 
 
-def term_table(costs: tuple[CostSpec, ...]) -> dict[str, WeightSpec]:
+def term_table(costs: tuple[CostDefinition, ...]) -> dict[str, WeightSpec]:
     """The weight entries of a phase's cost terms by config key (checked unique)."""
     out: dict[str, WeightSpec] = {}
     for c in costs:

@@ -10,14 +10,21 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from cfmpc.ocp.terms.base import Build, ConstraintSpec, CostSpec, WeightSpec, repeat_cols, select
+from cfmpc.ocp.terms.base import (
+    Build,
+    ConstraintDefinition,
+    CostDefinition,
+    WeightSpec,
+    repeat_cols,
+    select,
+)
 from cfmpc.ocp.terms.wb import (
     _slack,
-    base_pose_spec,
-    base_vel_spec,
-    cone_spec,
-    fz_spec,
-    wrench_spec,
+    base_pose_cost,
+    base_vel_cost,
+    cone_constraint,
+    fz_constraint,
+    wrench_cost,
 )
 from cfmpc.robot import SIDES
 
@@ -33,31 +40,31 @@ def foot_world_height(b: Build) -> ca.SX:
     return ca.vertcat(*[(base + R0 @ X[f"p_{s}"])[2] for s in SIDES])
 
 
-SRB_COSTS: tuple[CostSpec, ...] = (
-    base_pose_spec("W_qb"),
-    base_vel_spec("W_vb"),
-    CostSpec(
+SRB_COSTS: tuple[CostDefinition, ...] = (
+    base_pose_cost("W_qb"),
+    base_vel_cost("W_vb"),
+    CostDefinition(
         "foot_pos_xy",
         (WeightSpec("foot_pos_xy", (100, 100), (2,), "W_p foot position in the base frame, x "
                     "and y, to the below-hip reference (1/m^2)"),),
         lambda b: ca.vertcat(*[b.model.X[f"p_{s}"][0:2] for s in SIDES]), per_foot=True,
         reference=lambda t, r: t.foot_pos_ref[r, :],
     ),
-    CostSpec(
+    CostDefinition(
         "foot_height",
         (WeightSpec("foot_height", (10,), (1,), "W_h world foot height to the swing "
                     "reference (1/m^2)"),),
         foot_world_height, per_foot=True,
         reference=lambda t, r: t.foot_height_ref[r, :],
     ),
-    CostSpec(
+    CostDefinition(
         "foot_vel",
         (WeightSpec("foot_vel", (2,), (1, 3), "W_usrb foot velocity inputs p-dot, 1 or 3 "
                     "entries (s^2/m^2)"),),
         lambda b: ca.vertcat(b.model.U["pd_left"], b.model.U["pd_right"]), inputs=True,
         per_foot=True,
     ),
-    wrench_spec("W_usrb"),
+    wrench_cost("W_usrb"),
 )
 
 
@@ -78,17 +85,17 @@ def _reach(b: Build):
             np.concatenate([c.reach_left.upper, c.reach_right.upper]))
 
 
-SRB_CONSTRAINTS: tuple[ConstraintSpec, ...] = (
-    cone_spec(),
-    fz_spec(),
-    ConstraintSpec(
+SRB_CONSTRAINTS: tuple[ConstraintDefinition, ...] = (
+    cone_constraint(),
+    fz_constraint(),
+    ConstraintDefinition(
         "no_slip",
         lambda b: ca.vertcat(*[b.model.X["v_base"][0:3] + b.model.U[f"pd_{s}"] for s in SIDES]),
         lambda b: (-_INF, _INF),
         "stance foot velocity v_base + p-dot = 0, eq. (12) (m/s); inactive in swing",
         inputs=True, slack=_slack("slack_foot_kinematics"), bounds_writer=_no_slip_bounds,
     ),
-    ConstraintSpec(
+    ConstraintDefinition(
         "foot_height",
         foot_world_height,
         lambda b: (0.0, b.constraints.h_max),
@@ -96,7 +103,7 @@ SRB_CONSTRAINTS: tuple[ConstraintSpec, ...] = (
         "(m)",
         slack=_slack("slack_foot_kinematics"), bounds_writer=_foot_height_bounds,
     ),
-    ConstraintSpec(
+    ConstraintDefinition(
         "reach",
         lambda b: ca.vertcat(b.model.X["p_left"], b.model.X["p_right"]),
         _reach,

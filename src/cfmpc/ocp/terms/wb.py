@@ -13,8 +13,8 @@ import numpy as np
 from cfmpc.ocp.terms.base import (
     JOINTS,
     Build,
-    ConstraintSpec,
-    CostSpec,
+    ConstraintDefinition,
+    CostDefinition,
     WeightSpec,
     repeat_cols,
     select,
@@ -22,8 +22,8 @@ from cfmpc.ocp.terms.base import (
 from cfmpc.ocp.wrench_cone import WRENCH_CONE_ROWS
 from cfmpc.robot import SIDES
 
-__all__ = ["WB_COSTS", "WB_CONSTRAINTS", "base_pose_residual", "base_pose_spec",
-           "base_vel_spec", "wrench_spec"]
+__all__ = ["WB_COSTS", "WB_CONSTRAINTS", "base_pose_residual", "base_pose_cost",
+           "base_vel_cost", "wrench_cost"]
 
 _INF = np.inf
 
@@ -53,9 +53,9 @@ def _foot_vel_weight(tick, rows, w):
                   select(repeat_cols(sw, 3), swing, 0.0))
 
 
-def base_pose_spec(symbol: str) -> CostSpec:
+def base_pose_cost(symbol: str) -> CostDefinition:
     """The base pose cost (weight ``symbol`` of Table I) on the pose residual, to tick.pose."""
-    return CostSpec(
+    return CostDefinition(
         "base_pose",
         (WeightSpec("base_pose", (0, 0, 50, 10, 10, 1), (6,),
                     f"{symbol} base position / orientation (x, y, z world; roll, pitch, yaw) "
@@ -65,9 +65,9 @@ def base_pose_spec(symbol: str) -> CostSpec:
     )
 
 
-def base_vel_spec(symbol: str) -> CostSpec:
+def base_vel_cost(symbol: str) -> CostDefinition:
     """The base velocity cost (weight ``symbol`` of Table I) on v_base, to tick.vel_ref."""
-    return CostSpec(
+    return CostDefinition(
         "base_vel",
         (WeightSpec("base_vel", (40, 40, 10, 10, 10, 1), (6,),
                     f"{symbol} base velocity (vx, vy, vz, wx, wy, wz) in the base frame "
@@ -77,10 +77,10 @@ def base_vel_spec(symbol: str) -> CostSpec:
     )
 
 
-def wrench_spec(symbol: str) -> CostSpec:
+def wrench_cost(symbol: str) -> CostDefinition:
     """The contact wrench regularization (weight ``symbol`` of Table I) on both feet's
     wrenches (inputs w_left, w_right)."""
-    return CostSpec(
+    return CostDefinition(
         "wrench",
         (WeightSpec("wrench", (1e-8,), (1, 6), f"{symbol} contact wrench regularization, 1 or "
                     "6 entries (fx, fy, fz, mx, my, mz) (1/N^2, 1/(N m)^2)"),),
@@ -89,9 +89,9 @@ def wrench_spec(symbol: str) -> CostSpec:
     )
 
 
-WB_COSTS: tuple[CostSpec, ...] = (
-    base_pose_spec("W_q"),
-    CostSpec(
+WB_COSTS: tuple[CostDefinition, ...] = (
+    base_pose_cost("W_q"),
+    CostDefinition(
         "joint_pos",
         (WeightSpec("joint_pos", (1e-8,), (JOINTS,),
                     "W_q joint position regularization to the nominal keyframe, 1 or n_j "
@@ -99,8 +99,8 @@ WB_COSTS: tuple[CostSpec, ...] = (
         lambda b: b.model.X["dq_joints"],
         reference=lambda t, r: ca.repmat(t.joint_pos_ref.T, r.stop - r.start, 1),
     ),
-    base_vel_spec("W_v"),
-    CostSpec(
+    base_vel_cost("W_v"),
+    CostDefinition(
         "joint_vel",
         (WeightSpec("joint_vel", (0.05,), (JOINTS,),
                     "W_v joint velocity to the differential-IK reference, 1 or n_j entries "
@@ -108,33 +108,33 @@ WB_COSTS: tuple[CostSpec, ...] = (
         lambda b: b.model.X["v_joints"],
         reference=lambda t, r: t.joint_vel_ref[r, :],
     ),
-    CostSpec(
+    CostDefinition(
         "foot_height",
         (WeightSpec("foot_height", (10,), (1,), "w_h foot height to the swing reference, per "
                     "foot (1/m^2)"),),
         lambda b: _feet(b, "height"), per_foot=True,
         reference=lambda t, r: t.foot_height_ref[r, :],
     ),
-    CostSpec(
+    CostDefinition(
         "foot_roll_pitch",
         (WeightSpec("foot_roll_pitch", (30, 30), (2,), "w_phi, w_theta foot roll and pitch "
                     "(1/rad^2)"),),
         lambda b: _feet(b, "roll_pitch"), per_foot=True,
     ),
-    CostSpec(
+    CostDefinition(
         "foot_yaw",
         (WeightSpec("foot_yaw", (60,), (1,), "w_psi foot yaw in the base frame to the turning "
                     "reference (0 without a yaw rate) (1/rad^2)"),),
         lambda b: _feet(b, "yaw"), per_foot=True,
         reference=lambda t, r: t.foot_yaw_ref[r, :],
     ),
-    CostSpec(
+    CostDefinition(
         "foot_hip_y",
         (WeightSpec("foot_hip_y", (10,), (1,), "w_yb foot-hip distance along the base y axis "
                     "(1/m^2)"),),
         lambda b: _feet(b, "hip_y"), per_foot=True,
     ),
-    CostSpec(
+    CostDefinition(
         "foot_vel",
         (WeightSpec("foot_vel_swing", (1, 1, 1), (3,), "W_p swing-foot velocity (x, y, z) to "
                     "its reference, swing nodes (s^2/m^2)"),
@@ -146,13 +146,13 @@ WB_COSTS: tuple[CostSpec, ...] = (
         reference=lambda t, r: t.foot_vel_ref[r, :],
         node_weight=_foot_vel_weight,
     ),
-    CostSpec(
+    CostDefinition(
         "torque",
         (WeightSpec("torque", (1e-13,), (JOINTS,), "W_u joint torque regularization, 1 or n_j "
                     "entries (1/(N m)^2)"),),
         lambda b: b.model.U["tau"], inputs=True,
     ),
-    wrench_spec("W_u"),
+    wrench_cost("W_u"),
 )
 
 
@@ -183,11 +183,11 @@ def _cone_bounds(t, r):
     return select(c, t.cone_floor, -_INF), select(c, 0.0, _INF)
 
 
-def cone_spec() -> ConstraintSpec:
+def cone_constraint() -> ConstraintDefinition:
     """The rectangular wrench cone of both feet (Caron et al. 2015), linear in u: A w <= 0
     on each foot's 6D wrench (WB: sole frame; SRB: base frame at q0); open in swing, where
     the wrench does not act (the contact parameter of the dynamics is 0)."""
-    return ConstraintSpec(
+    return ConstraintDefinition(
         "cone",
         lambda b: ca.vertcat(*[ca.DM(b.geometry.cone) @ b.model.U[f"w_{s}"] for s in SIDES]),
         lambda b: (b.geometry.cone_floor, 0.0),
@@ -197,10 +197,10 @@ def cone_spec() -> ConstraintSpec:
     )
 
 
-def fz_spec() -> ConstraintSpec:
+def fz_constraint() -> ConstraintDefinition:
     """The contact schedule, Sec. II-A.2: 0 <= f_z <= f_z^max for a foot in contact (a box on
     u); open in swing, where the wrench does not act."""
-    return ConstraintSpec(
+    return ConstraintDefinition(
         "fz",
         lambda b: ca.vertcat(*[b.model.U[f"w_{s}"][2] for s in SIDES]),
         lambda b: (0.0, b.geometry.fz_max),
@@ -216,17 +216,17 @@ def _slack(name: str):
     return get
 
 
-WB_CONSTRAINTS: tuple[ConstraintSpec, ...] = (
-    cone_spec(),
-    fz_spec(),
-    ConstraintSpec(
+WB_CONSTRAINTS: tuple[ConstraintDefinition, ...] = (
+    cone_constraint(),
+    fz_constraint(),
+    ConstraintDefinition(
         "torque_limits",
         lambda b: b.model.U["tau"],
         lambda b: (b.robot.tau_min, b.robot.tau_max),
         "joint torque limits (N m), always hard",
         inputs=True, enabled=lambda c: c.torque_limits,
     ),
-    ConstraintSpec(
+    ConstraintDefinition(
         "no_slip",
         lambda b: ca.vertcat(*[ca.reshape(b.model.P[f"Jc_{s}"], 6, b.robot.nv) @ b["v"]
                                for s in SIDES]),
@@ -234,14 +234,14 @@ WB_CONSTRAINTS: tuple[ConstraintSpec, ...] = (
         "stance sole twist J_c(q0) v = 0, eq. (3)-(5) (m/s, rad/s); inactive in swing",
         slack=_slack("slack_foot_kinematics"), bounds_writer=_no_slip_bounds,
     ),
-    ConstraintSpec(
+    ConstraintDefinition(
         "foot_height",
         lambda b: _feet(b, "height"),
         lambda b: (0.0, b.constraints.h_max),
         "sole height, eq. (4): the held support height in stance, [0, h_max] in swing (m)",
         slack=_slack("slack_foot_kinematics"), bounds_writer=_foot_height_bounds,
     ),
-    ConstraintSpec(
+    ConstraintDefinition(
         "foot_flat",
         lambda b: _feet(b, "roll_pitch"),
         lambda b: (-_INF, _INF),
@@ -249,14 +249,14 @@ WB_CONSTRAINTS: tuple[ConstraintSpec, ...] = (
         "swing",
         slack=_slack("slack_foot_kinematics"), bounds_writer=_foot_flat_bounds,
     ),
-    ConstraintSpec(
+    ConstraintDefinition(
         "joint_position",
         lambda b: b["q0"][7:] + b.model.X["dq_joints"],
         lambda b: (b.robot.q_min, b.robot.q_max),
         "joint position limits on q0 + dq (rad), paper II-A.5",
         slack=_slack("slack_joint_limits"), enabled=lambda c: c.joint_position_limits,
     ),
-    ConstraintSpec(
+    ConstraintDefinition(
         "joint_velocity",
         lambda b: b.model.X["v_joints"],
         lambda b: (-b.robot.v_max, b.robot.v_max),
