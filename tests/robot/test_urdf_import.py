@@ -14,7 +14,7 @@ import pytest
 
 from cfmpc.cli import main
 from cfmpc.robot import load_robot, robots_dir
-from cfmpc.robot.urdf_import import _CONFIG_MARK, SOURCE_NAME, resolve_urdf
+from cfmpc.robot.urdf import CONFIG_MARK, SOURCE_NAME, resolve_urdf
 
 try:
     importlib.metadata.distribution("example-robot-data")
@@ -45,7 +45,7 @@ def test_import_reproduces_the_bundled_folder(name, tmp_path, capsys):
     assert f"wrote {out}" in capsys.readouterr().out
     bundled = robots_dir() / name
     assert (out / "robot.xml").read_text() == (bundled / "robot.xml").read_text()
-    head = (bundled / "robot.toml").read_text().split(_CONFIG_MARK)[0]
+    head = (bundled / "robot.toml").read_text().split(CONFIG_MARK)[0]
     assert (out / "robot.toml").read_text() == head.rstrip("\n") + "\n"
     # SOURCE.md names the package, version and license
     source = (out / SOURCE_NAME).read_text()
@@ -58,7 +58,7 @@ def test_regenerating_keeps_the_hand_written_config(tmp_path):
     argv = _with_out(_command("g1"), out)
     assert main(argv) == 0
     toml = out / "robot.toml"
-    tail = f"\n{_CONFIG_MARK} (test)\n[config.gait]\nswing_height = 0.05\n"
+    tail = f"\n{CONFIG_MARK} (test)\n[config.gait]\nswing_height = 0.05\n"
     toml.write_text(toml.read_text() + tail)
     assert main(argv) == 0
     assert "swing_height = 0.05" in toml.read_text()

@@ -218,7 +218,7 @@ def cmd_import_urdf(args: argparse.Namespace) -> int:
     """`cfmpc import-urdf URDF --out DIR [...]`: exit 0, or 2 with one line for bad input."""
     import shlex
 
-    from cfmpc.robot.urdf_import import ImportOptions, import_urdf, resolve_urdf
+    from cfmpc.robot.urdf import ImportOptions, import_urdf, resolve_urdf
 
     prog = "cfmpc import-urdf"
     try:
