@@ -40,6 +40,7 @@ from cfmpc.errors import RobotError
 from cfmpc.resources import ROBOTS, data_dir
 
 __all__ = [
+    "FLOOR_NAME",
     "SIDES",
     "TOML_NAME",
     "XML_NAME",
@@ -55,6 +56,8 @@ __all__ = [
 SIDES: tuple[str, str] = ("left", "right")
 TOML_NAME = "robot.toml"
 XML_NAME = "robot.xml"
+#: The plane geom the loader adds to the MuJoCo model (a name robot.xml may not use).
+FLOOR_NAME = "floor"
 
 _TOP_KEYS = ("base", "nominal_posture", "joints", "joint_max_velocity", "sides")
 _OPTIONAL_KEYS = ("config",)
