@@ -24,9 +24,9 @@ import casadi as ca
 import numpy as np
 
 from cfmpc.errors import SolverError
+from cfmpc.ocp.blocks import KIND_FIELDS
 from cfmpc.ocp.cascade import CascadeModels
 from cfmpc.ocp.data import ProblemData
-from cfmpc.ocp.model import KIND_FIELDS
 from cfmpc.ocp.problem import Problem
 from cfmpc.ocp.terms.base import TICK_FIELDS, tick_field_shape
 from cfmpc.solver.compiled import CompiledFunction, sx_array, sx_flat

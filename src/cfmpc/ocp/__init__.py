@@ -6,10 +6,11 @@ solver form its expression allows), chain them into phases and a terminal stage,
 :func:`solve_ipopt` for reference.
 """
 
+from cfmpc.ocp.blocks import KINDS, ConstraintBlock, ResidualBlock, SlackSpec
 from cfmpc.ocp.data import FIELDS, ProblemData
 from cfmpc.ocp.ipopt import IpoptResult, solve_ipopt
 from cfmpc.ocp.layout import Layout
-from cfmpc.ocp.model import KINDS, ConstraintBlock, ResidualBlock, SlackSpec, StageModel
+from cfmpc.ocp.model import StageModel
 from cfmpc.ocp.problem import Phase, Problem, StageInfo
 
 __all__ = [

@@ -38,9 +38,10 @@ import numpy as np
 from cfmpc.errors import ConfigError
 from cfmpc.gait.config import HorizonConfig
 from cfmpc.kinematics import SymbolicKinematics, quat_matrix_sx
+from cfmpc.ocp.blocks import SlackSpec
 from cfmpc.ocp.config import ConstraintsConfig, CostConfig
 from cfmpc.ocp.layout import Layout
-from cfmpc.ocp.model import SlackSpec, StageModel
+from cfmpc.ocp.model import StageModel
 from cfmpc.ocp.problem import Phase, Problem
 from cfmpc.ocp.terms import (
     SRB_CONSTRAINTS,

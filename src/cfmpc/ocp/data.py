@@ -20,8 +20,9 @@ from typing import Any
 import numpy as np
 
 from cfmpc.errors import SolverError
+from cfmpc.ocp.blocks import KIND_FIELDS, KINDS
 from cfmpc.ocp.layout import Layout
-from cfmpc.ocp.model import KIND_FIELDS, KINDS, StageModel
+from cfmpc.ocp.model import StageModel
 from cfmpc.ocp.problem import Problem
 
 __all__ = ["FIELDS", "FLAT_FIELDS", "ProblemData"]

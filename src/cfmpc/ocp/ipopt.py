@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 
 from cfmpc.errors import SolverError
-from cfmpc.ocp.model import KIND_FIELDS, KINDS
+from cfmpc.ocp.blocks import KIND_FIELDS, KINDS
 
 if TYPE_CHECKING:
     from cfmpc.ocp.data import ProblemData

@@ -22,7 +22,8 @@ import casadi as ca
 import numpy as np
 
 from cfmpc.errors import ProblemError, SolverError
-from cfmpc.ocp.model import KINDS, StageModel
+from cfmpc.ocp.blocks import KINDS
+from cfmpc.ocp.model import StageModel
 
 if TYPE_CHECKING:
     from cfmpc.ocp.data import ProblemData

@@ -4,7 +4,7 @@ A :class:`CostDefinition` holds a residual's name, its config weights (names, de
 lengths, units), whether it uses the input, its CasADi residual and its per-tick reference (and
 per-node weight) writers. A :class:`ConstraintDefinition` holds a constraint's name, its CasADi
 expression, default bounds, softening and its per-tick bound writer; its solver form (box,
-linear, nonlinear) follows from the expression (:func:`cfmpc.ocp.model.detect_kind`). The
+linear, nonlinear) follows from the expression (:func:`cfmpc.ocp.blocks.detect_kind`). The
 config tables, the stage models and the controller's per-tick writing are all derived from
 these objects, so a term is written in one place.
 
