@@ -1,26 +1,11 @@
-"""The generic typed-config machinery: frozen dataclass sections loaded from plain mappings.
-
-:func:`from_mapping` builds any (nested) frozen dataclass from a plain mapping by reading the
-field annotations, so sections defined by any layer (gait, ocp, solver, ...) nest and load the
-same way. Unknown keys, wrong types, non-finite numbers and out-of-range values raise
-:class:`~cfmpc.errors.ConfigError` naming the source (file) and the dotted field at fault::
-
-    configs/paper.toml: horizon.alpha: must be in (0, 1], got 1.5
-
-A dataclass may define ``validate(self)``; the loader calls it after construction and re-raises
-its ``ValueError`` / ``ConfigError`` with the file and field context. Raise
-:class:`FieldValueError` from ``validate`` to point at a sub-field (relative dotted name); a
-plain ``ValueError("[ClassName.]field: text")`` is mapped to that field too. This module
-imports nothing of cfmpc but its errors; :mod:`cfmpc.config` assembles the run configuration.
-"""
+"""The loader: frozen dataclass sections built from plain mappings, every value checked
+(:mod:`cfmpc.configlib` tells the rules), and dotted overrides."""
 
 from __future__ import annotations
 
 import dataclasses
 import difflib
 import enum
-import hashlib
-import json
 import math
 import numbers
 import re
@@ -33,6 +18,7 @@ from typing import Any, Literal, TypeVar, Union, get_args, get_origin
 
 import numpy as np
 
+from cfmpc.configlib.serialize import to_dict
 from cfmpc.errors import ConfigError
 
 __all__ = [
@@ -46,9 +32,6 @@ __all__ = [
     "replace_dotted",
     "parse_overrides",
     "leaf_type",
-    "to_dict",
-    "to_toml",
-    "config_hash",
     "INT_TOL",
 ]
 
@@ -365,68 +348,3 @@ def parse_overrides(items: Iterable[str], where: str = "command line") -> dict[s
         except tomllib.TOMLDecodeError:
             out[key] = text
     return out
-
-
-# --------------------------------------------------------------------------------------------
-# Serialization
-# --------------------------------------------------------------------------------------------
-
-
-def _plain(value: Any) -> Any:
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value) if f.init}
-    if isinstance(value, tuple | list):
-        return [_plain(v) for v in value]
-    if isinstance(value, enum.Enum):
-        return _plain(value.value)
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
-def to_dict(obj: object) -> dict[str, Any]:
-    """Nested plain dict (lists for tuples, None kept) of a config dataclass; deterministic."""
-    if not (dataclasses.is_dataclass(obj) and not isinstance(obj, type)):
-        raise TypeError(f"to_dict needs a dataclass instance, got {type(obj).__name__}")
-    return _plain(obj)
-
-
-def config_hash(*objs: object) -> str:
-    """SHA-256 hex digest of one or more config dataclasses (type names + values)."""
-    payload = [[type(o).__qualname__, to_dict(o)] for o in objs]
-    text = json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int | float):
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        inner = ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items() if v is not None)
-        return "{ " + inner + " }" if inner else "{}"
-    raise TypeError(f"cannot write {type(value).__name__} to TOML")
-
-
-def to_toml(obj: object) -> str:
-    """TOML text of a config dataclass that :func:`load_config` reads back (None fields omitted)."""
-    lines: list[str] = []
-
-    def table(name: str, data: dict[str, Any]) -> None:
-        scalars = {k: v for k, v in data.items() if not isinstance(v, dict)}
-        nested = {k: v for k, v in data.items() if isinstance(v, dict)}
-        if scalars or not nested:
-            if name:
-                lines.append(f"[{name}]")
-            lines.extend(f"{k} = {_toml_value(v)}" for k, v in scalars.items() if v is not None)
-            lines.append("")
-        for k, v in nested.items():
-            table(_join(name, k), v)
-
-    table("", to_dict(obj))
-    return "\n".join(lines).strip() + "\n"
