@@ -15,15 +15,15 @@ from cfmpc.ocp.terms.base import (
     ConstraintDefinition,
     CostDefinition,
     WeightSpec,
-    repeat_cols,
-    select,
 )
-from cfmpc.ocp.terms.wb import (
-    _slack,
+from cfmpc.ocp.terms.shared import (
     base_pose_cost,
     base_vel_cost,
     cone_constraint,
+    foot_height_bounds,
     fz_constraint,
+    no_slip_bounds,
+    slack_weights,
     wrench_cost,
 )
 from cfmpc.robot import SIDES
@@ -68,17 +68,6 @@ SRB_COSTS: tuple[CostDefinition, ...] = (
 )
 
 
-def _no_slip_bounds(t, r):
-    lo = select(repeat_cols(t.contact[r, :], 3), 0.0, -_INF)
-    return lo, -lo
-
-
-def _foot_height_bounds(t, r):
-    c = t.contact[r, :]
-    held = t.held_vals[r, [0, 3]]
-    return select(c, held, 0.0), select(c, held, t.h_max)
-
-
 def _reach(b: Build):
     c = b.constraints
     return (np.concatenate([c.reach_left.lower, c.reach_right.lower]),
@@ -93,7 +82,7 @@ SRB_CONSTRAINTS: tuple[ConstraintDefinition, ...] = (
         lambda b: ca.vertcat(*[b.model.X["v_base"][0:3] + b.model.U[f"pd_{s}"] for s in SIDES]),
         lambda b: (-_INF, _INF),
         "stance foot velocity v_base + p-dot = 0, eq. (12) (m/s); inactive in swing",
-        inputs=True, slack=_slack("slack_foot_kinematics"), bounds_writer=_no_slip_bounds,
+        inputs=True, slack=slack_weights("slack_foot_kinematics"), bounds_writer=no_slip_bounds(3),
     ),
     ConstraintDefinition(
         "foot_height",
@@ -101,13 +90,13 @@ SRB_CONSTRAINTS: tuple[ConstraintDefinition, ...] = (
         lambda b: (0.0, b.constraints.h_max),
         "world foot height, eq. (10): the held support height in stance, [0, h_max] in swing "
         "(m)",
-        slack=_slack("slack_foot_kinematics"), bounds_writer=_foot_height_bounds,
+        slack=slack_weights("slack_foot_kinematics"), bounds_writer=foot_height_bounds,
     ),
     ConstraintDefinition(
         "reach",
         lambda b: ca.vertcat(b.model.X["p_left"], b.model.X["p_right"]),
         _reach,
         "kinematic reachability, eq. (9): foot positions in a box in the base frame (m)",
-        slack=_slack("slack_reachability"),
+        slack=slack_weights("slack_reachability"),
     ),
 )
