@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from cfmpc.lie import matrix_quat
 from cfmpc.robot.conventions import pin_to_mj_qpos
 from cfmpc.robot.description import SIDES
 from cfmpc.robot.urdf.common import SOURCE_NAME, ImportOptions, urdf_error
@@ -39,9 +40,7 @@ def quat_attr(r: NDArray[np.float64]) -> str | None:
     """The MJCF quat (w x y z) of a rotation, None for the identity."""
     if np.allclose(r, np.eye(3), atol=1e-12):
         return None
-    q = pin.Quaternion(r)
-    q.normalize()
-    return vec([q.w, q.x, q.y, q.z])
+    return vec(matrix_quat(r, "wxyz"))
 
 
 def pose_attrs(m: pin.SE3) -> str:
