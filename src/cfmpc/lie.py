@@ -239,7 +239,7 @@ def matrix_quat(R: Any, order: str = "xyzw") -> np.ndarray:
     R = np.asarray(R, dtype=float)
     m = R.reshape(R.shape[:-2] + (9,))
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = np.moveaxis(m, -1, 0)
-    out = np.empty(R.shape[:-2] + (4,))  # [w, x, y, z]
+    out = np.zeros(R.shape[:-2] + (4,))  # [w, x, y, z]; each entry set by one branch
     trace = r00 + r11 + r22
     bx = (trace <= 0) & (r00 > r11) & (r00 > r22)
     by = (trace <= 0) & ~bx & (r11 > r22)
