@@ -38,9 +38,10 @@ import numpy as np
 from cfmpc.errors import ConfigError
 from cfmpc.gait.config import HorizonConfig
 from cfmpc.kinematics import SymbolicKinematics, quat_matrix_sx
+from cfmpc.ocp.blocks import SlackSpec
 from cfmpc.ocp.config import ConstraintsConfig, CostConfig
 from cfmpc.ocp.layout import Layout
-from cfmpc.ocp.model import SlackSpec, StageModel
+from cfmpc.ocp.model import StageModel
 from cfmpc.ocp.problem import Phase, Problem
 from cfmpc.ocp.terms import (
     SRB_CONSTRAINTS,
@@ -48,12 +49,12 @@ from cfmpc.ocp.terms import (
     WB_CONSTRAINTS,
     WB_COSTS,
     Build,
-    ConstraintSpec,
-    CostSpec,
+    ConstraintDefinition,
+    CostDefinition,
     expand_weight,
 )
 from cfmpc.ocp.wrench_cone import wrench_cone_matrix
-from cfmpc.robot import Robot
+from cfmpc.robot import SIDES, Robot
 
 __all__ = [
     "CascadeModels",
@@ -65,10 +66,8 @@ __all__ = [
     "srb_param_layout",
 ]
 
-SIDES = ("left", "right")
 
-
-class Config(Protocol):
+class CascadeSettings(Protocol):
     """The sections the cascade is built from (the run's :class:`cfmpc.config.Config` has
     them)."""
 
@@ -99,7 +98,7 @@ class ContactGeometry:
     cone_floor: float
 
 
-def contact_geometry(robot: Robot, cfg: Config) -> ContactGeometry:
+def contact_geometry(robot: Robot, cfg: CascadeSettings) -> ContactGeometry:
     """Wrench-cone geometry from the robot's foot size and the constraint config."""
     c = cfg.constraints
     sizes = {tuple(robot.foot_size[s]) for s in SIDES}
@@ -137,7 +136,6 @@ def srb_param_layout(nq: int) -> Layout:
                   name="p_srb")
 
 
-
 @dataclass
 class CascadeModels:
     """The stage models of one configuration, with the sizes the controller needs.
@@ -156,17 +154,17 @@ class CascadeModels:
     dt_wb: float
     dt_srb: float
     geometry: ContactGeometry
-    terms: dict[str, tuple[tuple[CostSpec, ...], tuple[ConstraintSpec, ...]]]
+    terms: dict[str, tuple[tuple[CostDefinition, ...], tuple[ConstraintDefinition, ...]]]
     weights: dict[str, dict[str, np.ndarray]]
 
 
-def _add_terms(m: StageModel, build: Build, costs: tuple[CostSpec, ...],
-               constraints: tuple[ConstraintSpec, ...], table: Any, prefix: str, cfg: Config,
-               weights: dict[str, np.ndarray], *, inputs: bool
-               ) -> tuple[tuple[CostSpec, ...], tuple[ConstraintSpec, ...]]:
+def _add_terms(m: StageModel, build: Build, costs: tuple[CostDefinition, ...],
+               constraints: tuple[ConstraintDefinition, ...], table: Any, prefix: str,
+               cfg: CascadeSettings, weights: dict[str, np.ndarray], *, inputs: bool
+               ) -> tuple[tuple[CostDefinition, ...], tuple[ConstraintDefinition, ...]]:
     """Add the enabled terms of a phase to a model (``inputs=False``: the state-only ones)."""
     nj = build.robot.nj
-    used_c: list[CostSpec] = []
+    used_c: list[CostDefinition] = []
     for spec in costs:
         if spec.inputs and not inputs:
             continue
@@ -184,7 +182,7 @@ def _add_terms(m: StageModel, build: Build, costs: tuple[CostSpec, ...],
                     raise ConfigError(f"robot '{build.robot.name}': {exc}") from None
         m.add_cost(spec.name, res, weight=weights[keys[0]])
         used_c.append(spec)
-    used_g: list[ConstraintSpec] = []
+    used_g: list[ConstraintDefinition] = []
     for spec in constraints:
         if (spec.inputs and not inputs) or (spec.enabled and not spec.enabled(cfg.constraints)):
             continue
@@ -196,7 +194,7 @@ def _add_terms(m: StageModel, build: Build, costs: tuple[CostSpec, ...],
     return tuple(used_c), tuple(used_g)
 
 
-def _wb_model(name: str, robot: Robot, kin: SymbolicKinematics, cfg: Config,
+def _wb_model(name: str, robot: Robot, kin: SymbolicKinematics, cfg: CascadeSettings,
               geo: ContactGeometry, weights: dict[str, np.ndarray], *, inputs: bool
               ) -> tuple[StageModel, Any]:
     nj, nv, nq = robot.nj, robot.nv, robot.nq
@@ -228,7 +226,7 @@ def _srb_layouts(nq: int) -> tuple[Layout, Layout, Layout]:
     return x, u, srb_param_layout(nq)
 
 
-def _srb_model(name: str, robot: Robot, cfg: Config, geo: ContactGeometry,
+def _srb_model(name: str, robot: Robot, cfg: CascadeSettings, geo: ContactGeometry,
                weights: dict[str, np.ndarray], *, inputs: bool) -> tuple[StageModel, Any]:
     x, u, p = _srb_layouts(robot.nq)
     m = StageModel(name, x, u if inputs else None, p, forms=cfg.constraints.forms)
@@ -259,7 +257,7 @@ def _srb_model(name: str, robot: Robot, cfg: Config, geo: ContactGeometry,
     return m, terms
 
 
-def build_models(robot: Robot, cfg: Config, kin: SymbolicKinematics | None = None
+def build_models(robot: Robot, cfg: CascadeSettings, kin: SymbolicKinematics | None = None
                  ) -> CascadeModels:
     """The WB, transition, SRB and terminal stage models of ``cfg`` for ``robot``."""
     kin = kin or SymbolicKinematics.from_robot(robot)
