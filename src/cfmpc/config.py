@@ -142,13 +142,63 @@ class ControllerConfig(Section):
     flat floor (ours)."""
     delay_ema: float = 0.2
     """Realtime mode: weight of the newest step time in the running delay estimate (ours)."""
+    contact_events: bool = True
+    """With foot force readings (Controller.step's ``contact``): the contact schedule follows the
+    measured touchdowns (cfmpc.gait.clock) and the ground is estimated from the footholds
+    (cfmpc.controller.terrain); false, or without readings: the periodic clock on flat ground
+    (ours)."""
+    touchdown_force: float = 0.1
+    """Normal force, as a fraction of the robot's weight m g, above which a sole is in contact
+    (-; ours)."""
+    liftoff_force: float = 0.03
+    """Normal force, fraction of m g, below which a sole in contact has lifted off (-; below
+    touchdown_force: the hysteresis; ours)."""
+    min_swing_phase: float = 0.5
+    """A touchdown is accepted only after this fraction of the swing (-; ours)."""
+    touchdown_tolerance: float = 0.02
+    """A touchdown measured less than this before its scheduled time (s) keeps the schedule
+    (the clock's own touchdown follows within it; ours)."""
+    touchdown_height: float = 0.01
+    """Kinematic cue of a foot without a force reading: a sole less than this (m) above the
+    estimated ground is in contact, more than twice this above it has lifted off (ours)."""
+    touchdown_speed: float = 0.2
+    """Kinematic cue: a touchdown needs the sole's vertical velocity below this (m/s; a sole
+    rising faster is not landing; ours)."""
+    max_touchdown_delay: float = 0.1
+    """Longest time (s) the schedule waits before a touchdown that has not been measured; then
+    it goes on as planned (ours)."""
+    late_descent_speed: float = 0.2
+    """While the schedule waits for a late touchdown, the swing foot's landing height
+    reference moves down at this speed (m/s; ours)."""
+    terrain_footholds: int = 6
+    """Footholds (sole positions at accepted touchdowns) the ground plane is fitted to (-;
+    ours)."""
+    terrain_filter: float = 0.5
+    """Weight of each new plane fit in the filtered ground estimate (0, 1] (-; ours)."""
+    terrain_tilt_max: float = 0.2
+    """Largest slope (rad) of the estimated ground plane (ours)."""
+    terrain_tilt_min: float = 0.02
+    """A smaller estimated slope (rad) gives the soles no tilt (a flat floor's fitting
+    noise; ours)."""
 
     def validate(self) -> None:
         """Check a positive rate and failure count, non-negative tuning values."""
         positive(self.rate_hz, "rate_hz")
         for name in ("velocity_integral_gain", "velocity_offset_max", "velocity_offset_fraction",
-                     "approach_time", "support_depth_max", "support_tilt_max", "touch_height"):
+                     "approach_time", "support_depth_max", "support_tilt_max", "touch_height",
+                     "touchdown_tolerance", "touchdown_height", "touchdown_speed",
+                     "max_touchdown_delay", "late_descent_speed", "terrain_tilt_max",
+                     "terrain_tilt_min"):
             nonnegative(getattr(self, name), name)
+        require(0.0 < self.liftoff_force < self.touchdown_force, "liftoff_force",
+                f"must be in (0, touchdown_force = {self.touchdown_force}), got "
+                f"{self.liftoff_force}")
+        require(0.0 <= self.min_swing_phase < 1.0, "min_swing_phase",
+                f"must be in [0, 1), got {self.min_swing_phase}")
+        require(self.terrain_footholds >= 1, "terrain_footholds",
+                f"must be >= 1, got {self.terrain_footholds}")
+        require(0.0 < self.terrain_filter <= 1.0, "terrain_filter",
+                f"must be in (0, 1], got {self.terrain_filter}")
         require(0.0 < self.delay_ema <= 1.0, "delay_ema",
                 f"must be in (0, 1], got {self.delay_ema}")
         require(

@@ -1,5 +1,6 @@
 """What a controller and the simulation that runs it agree on: :class:`TickResult` (one tick's
-output) and :class:`ControllerLike` (``reset`` / ``step``).
+output), :class:`ContactReading` (what the feet's force sensors measure) and
+:class:`ControllerLike` (``reset`` / ``step``).
 
 States are in Pinocchio's conventions (q: nq = 7 + nj with the base quaternion [x, y, z, w],
 v: nv = 6 + nj with the base twist in the base frame). The controller (producer) and the
@@ -15,11 +16,29 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["TickResult", "ControllerLike"]
+__all__ = ["TickResult", "ContactReading", "ControllerLike"]
 
 
 def _both_down() -> NDArray[np.bool_]:
     return np.ones(2, dtype=bool)
+
+
+@dataclass(frozen=True)
+class ContactReading:
+    """One tick's foot force sensor readings, what a robot measures at its soles.
+
+    normal_force: (2,) normal force on each sole (left, right), along the sole's normal (N),
+    positive pushing the foot up; NaN for a foot without a reading (its contact is then
+    judged from the kinematics alone).
+    """
+
+    normal_force: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        f = np.asarray(self.normal_force, dtype=float)
+        if f.shape != (2,):
+            raise ValueError(f"ContactReading.normal_force: expected shape (2,), got {f.shape}")
+        object.__setattr__(self, "normal_force", f)
 
 
 @dataclass
@@ -54,6 +73,8 @@ class ControllerLike(Protocol):
     """A torque controller: reset once, then one ``step`` per control tick.
 
     t: simulated time (s); q (nq,), v (nv,): measured Pinocchio state (m, rad, m/s, rad/s).
+    A controller whose ``step`` also takes a ``contact`` keyword (a :class:`ContactReading`,
+    default None) receives the foot force readings of the tick from the simulation.
     """
 
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:

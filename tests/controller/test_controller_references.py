@@ -118,8 +118,17 @@ def test_compiled_references_equal_their_casadi_expressions(parts):
     q, v = _random_state(robot, rng)
     parts.lin.update(q, v)
     tb.velocity_offset = np.array([0.02, -0.01])
-    args = [q, v, *parts.lin.jc, *parts.lin.sole_rot, *tb.sampler.commanded(0.3),
-            tb.velocity_offset]
+    # a shifted gait clock and a sloped ground estimate (every input entry non-trivial)
+    tb.gait_time = 0.33
+    ground = {k: a.copy() for k, a in tb.ground.items()}
+    tb.ground.update(support_z=np.array([0.01, -0.02]), liftoff_z=np.array([0.01, -0.02]),
+                     landing=np.array([[0.03, 0.01, -0.05], [0.0, -0.01, 0.04]]),
+                     ground_z=np.array([0.015]))
+    try:
+        args = list(tb._inputs(0.3, q, v, parts.lin.jc, parts.lin.sole_rot))
+    finally:
+        tb.gait_time = None
+        tb.ground.update(ground)
     compiled = tb._compiled(*args)
     expected = tb.function(*[np.asarray(a, float).ravel() for a in args])
     assert len(compiled) == len(expected) == len(TICK_OUTPUTS)

@@ -1,8 +1,12 @@
 """The maths of the per-tick references as one CasADi function, compiled once (ours; the
 choices are documented in :mod:`cfmpc.controller.references` and ``configs/paper.toml``).
 
-Inputs: the measured state (q0, v0), the sole Jacobians and rotations at q0, the gait sampled
-on the horizon's rows and the velocity offset of the integral action; outputs: every array of
+Inputs: the measured state (q0, v0), the sole Jacobians and rotations at q0, the node times
+``t`` (the base references' time) and the gait clock's node times ``tau`` (the schedule's:
+:mod:`cfmpc.gait.clock`; ``tau = t`` on the periodic clock), the commanded base motion, the
+velocity offset of the integral action and the ground estimate (:mod:`cfmpc.controller.terrain`:
+``support_z`` under each standing sole, ``liftoff_z`` / ``landing`` (height, roll, pitch) of
+each foot's swing, ``ground_z`` under the base; all 0 on the flat floor); outputs: every array of
 a :class:`~cfmpc.controller.references.Tick`. Array shapes are numpy's (C order, see
 :mod:`cfmpc.solver.compiled`); ``n1`` = horizon rows, ``rows`` = WB rows (n_wb + 1).
 """
@@ -15,6 +19,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from cfmpc.gait.swing import swing_arc_between_sx
 from cfmpc.kinematics import SymbolicKinematics
 from cfmpc.kinematics.sx_lie import (
     matrix_yaw_sx,
@@ -34,8 +39,9 @@ __all__ = ["ReferenceConstants", "TICK_INPUTS", "TICK_OUTPUTS", "GAIT_FIELDS", "
 
 #: Inputs of the tick function, in order: name -> shape key (see _shapes).
 TICK_INPUTS = ("q0", "v0", "jc_left", "jc_right", "sole_rot_left", "sole_rot_right", "t",
-               "base_vel", "base_height", "base_xy", "base_yaw", "velocity_offset")
-#: The gait schedule's quantities at the node times t, computed inside the function
+               "base_vel", "base_height", "base_xy", "base_yaw", "velocity_offset", "tau",
+               "support_z", "liftoff_z", "landing", "ground_z")
+#: The gait schedule's quantities at the gait node times tau, computed inside the function
 #: (HorizonSampler.sample_sx): name -> the (n1, 2) entries it provides.
 GAIT_FIELDS = ("contact", "approach", "swing_phase", "foot_height", "foot_vz",
                "time_to_touchdown")
@@ -62,7 +68,7 @@ class ReferenceConstants:
     foot_nominal_xy (4,): SRB foot references of a standing robot (base frame, m);
     leg_cols: the 6 columns of v each sole depends on; ground_height (m), ground_angle (rad):
     largest support surface depth / tilt read from a standing foot; touch_height (m): sole
-    height below which a foot rests on the floor.
+    height below which a foot rests on the floor; swing_height: the arc's clearance (m).
     """
 
     n1: int
@@ -81,6 +87,7 @@ class ReferenceConstants:
     ground_height: float
     ground_angle: float
     touch_height: float
+    swing_height: float
 
 
 def _shapes(c: ReferenceConstants) -> dict[str, tuple[int, ...]]:
@@ -89,7 +96,8 @@ def _shapes(c: ReferenceConstants) -> dict[str, tuple[int, ...]]:
     out = {"q0": (c.nq,), "v0": (c.nv,), "jc_left": (6, c.nv), "jc_right": (6, c.nv),
            "sole_rot_left": (3, 3), "sole_rot_right": (3, 3), "t": (n1,),
            "base_vel": (n1, 6), "base_height": (n1,),
-           "base_xy": (n1, 2), "base_yaw": (n1,), "velocity_offset": (2,)}
+           "base_xy": (n1, 2), "base_yaw": (n1,), "velocity_offset": (2,), "tau": (n1,),
+           "support_z": (2,), "liftoff_z": (2,), "landing": (2, 3), "ground_z": (1,)}
     for name in TICK_OUTPUTS:
         out[name] = tick_field_shape(name, n1, c.n_wb + 1, c.nv - 6)
     return out
@@ -115,31 +123,47 @@ def tick_function(kin: SymbolicKinematics, c: ReferenceConstants,
         s, mat = sx_array(name, shapes[name])
         syms.append(s)
         m[name] = mat
-    sampled = gait(m["t"])
+    sampled = gait(m["tau"])
     for name in GAIT_FIELDS:
         m[name] = sampled[name]
     n1, rows, n_wb = c.n1, c.n_wb + 1, c.n_wb
     q0, v0 = m["q0"], m["v0"]
     contact = m["contact"]
 
-    # support surface under each sole at node 1 (q1 = q0 (+) dt_wb v0): height, roll, pitch
+    # support surface under each sole at node 1 (q1 = q0 (+) dt_wb v0): height, roll, pitch,
+    # the height within the soft-contact band below the estimated ground
     ground = []
-    for side in SIDES:
+    for i, side in enumerate(SIDES):
         z = kin.sole_position(c.dt_wb * v0, q0, side)[2]
         roll, pitch = _tilt(kin.sole_rotation(c.dt_wb * v0, q0, side))
-        touching = z <= c.touch_height
-        ground.append([_clip(z, -c.ground_height, 0.0),
+        zg = m["support_z"][i]
+        touching = z <= zg + c.touch_height
+        ground.append([_clip(z, zg - c.ground_height, zg),
                        ca.if_else(touching, _clip(roll, -c.ground_angle, c.ground_angle), 0.0),
                        ca.if_else(touching, _clip(pitch, -c.ground_angle, c.ground_angle), 0.0)])
-    # a foot standing at t0 holds that surface until it first lifts off
+    # a foot standing at t0 holds that surface until it first lifts off; after that, its
+    # contact rows hold the landing surface and its swing rows the lower of the lift-off and
+    # landing heights (the floor of its height bound)
+    landing, lift = m["landing"], m["liftoff_z"]
     held_vals = ca.SX.zeros(n1, 6)
     for i in range(2):
         held = contact[0, i]
+        floor = ca.fmin(lift[i], landing[i, 0])
         for k in range(n1):
             if k > 0:
                 held = held * contact[k, i]
+            c_k = contact[k, i]
             for j in range(3):
-                held_vals[k, 3 * i + j] = held * ground[i][j]
+                other = landing[i, j] if j else c_k * landing[i, 0] + (1.0 - c_k) * floor
+                held_vals[k, 3 * i + j] = held * ground[i][j] + (1.0 - held) * other
+    # swing arcs from the lift-off height to the landing height
+    arc_h, arc_vz = [], []
+    for i in range(2):
+        h, vz = swing_arc_between_sx(m["swing_phase"][:, i], lift[i], landing[i, 0],
+                                     c.swing_height, c.swing_time)
+        arc_h.append(h)
+        arc_vz.append(vz)
+    arc_h, arc_vz = ca.horzcat(*arc_h), ca.horzcat(*arc_vz)
 
     # base pose and velocity references (References.base_refs)
     R0 = quat_matrix_sx(q0[3:7] / ca.norm_2(q0[3:7]))
@@ -153,7 +177,7 @@ def tick_function(kin: SymbolicKinematics, c: ReferenceConstants,
         rate = decay / -c.approach_time
     cy, sy = ca.cos(yaw0), ca.sin(yaw0)
     bxy, bv = m["base_xy"], m["base_vel"]
-    z_err = q0[2] - m["base_height"]
+    z_err = q0[2] - (m["base_height"] + m["ground_z"][0])
     conj0 = ca.vertcat(-q0[3:6], q0[6]) / ca.norm_2(q0[3:7])
     pose = ca.SX.zeros(n1, 6)
     pose[:, 0] = bxy[:, 0] * cy - bxy[:, 1] * sy
@@ -178,7 +202,7 @@ def tick_function(kin: SymbolicKinematics, c: ReferenceConstants,
             m["swing_phase"][:rows, i])
         foot_vel[:, 3 * i] = speed * v_world_xy[0]
         foot_vel[:, 3 * i + 1] = speed * v_world_xy[1]
-        foot_vel[:, 3 * i + 2] = m["foot_vz"][:rows, i]
+        foot_vel[:, 3 * i + 2] = (1.0 - contact[:rows, i]) * arc_vz[:rows, i]
 
     # SRB foot references (References.foot_pos_ref) on the SRB rows
     foot_pos = ca.SX.zeros(n1, 4)
@@ -222,7 +246,8 @@ def tick_function(kin: SymbolicKinematics, c: ReferenceConstants,
 
     outs = {"contact": m["contact"], "approach": m["approach"],
             "pose": pose, "vel_ref": vel_ref, "held_vals": held_vals,
-            "foot_height_ref": m["foot_height"] + ca.horzcat(held_vals[:, 0], held_vals[:, 3]),
+            "foot_height_ref": contact * ca.horzcat(held_vals[:, 0], held_vals[:, 3])
+            + (1.0 - contact) * arc_h,
             "joint_pos_ref": ca.DM(c.q_stand_joints) - q0[7:],
             "joint_vel_ref": joint_vel[:, 6:], "foot_vel_ref": foot_vel, "foot_pos_ref": foot_pos,
             "foot_yaw_ref": foot_yaw}

@@ -37,6 +37,9 @@ __all__ = ["Tick", "References", "swing_xy_shape"]
 #: Positions in TICK_INPUTS of what References.load_commanded writes, in its order.
 _COMMANDED_AT = tuple(TICK_INPUTS.index(n) for n in (
     "t", "base_vel", "base_height", "base_xy", "base_yaw", "velocity_offset"))
+#: Positions in TICK_INPUTS of the gait clock's node times and the ground estimate.
+_GROUND_AT = tuple(TICK_INPUTS.index(n) for n in (
+    "tau", "support_z", "liftoff_z", "landing", "ground_z"))
 
 
 @dataclass
@@ -100,6 +103,13 @@ class References:
         #: added to the commanded planar velocity (heading frame, m/s) in the base velocity
         #: reference (the controller's integral action); 0 = the command
         self.velocity_offset = np.zeros(2)
+        #: the gait clock's time of the tick (s; cfmpc.gait.clock), None = the tick's time
+        self.gait_time: float | None = None
+        #: the ground estimate the references follow (cfmpc.controller.terrain; m, rad):
+        #: support_z (2,) under each standing sole, liftoff_z (2,) and landing (2, 3) (height,
+        #: roll, pitch) of each foot's swing, ground_z (1,) under the base; 0 = the flat floor
+        self.ground = {"support_z": np.zeros(2), "liftoff_z": np.zeros(2),
+                       "landing": np.zeros((2, 3)), "ground_z": np.zeros(1)}
         # leg joint columns of v per side (the columns a sole Jacobian depends on)
         t_stand = robot.whole_body_terms(robot.q_stand, np.zeros(robot.nv))
         leg_cols = []
@@ -118,7 +128,8 @@ class References:
             approach_time=ctl.approach_time or None, q_stand_joints=robot.q_stand[7:].copy(),
             foot_nominal_xy=np.asarray(foot_nominal_xy, float).reshape(4),
             leg_cols=(leg_cols[0], leg_cols[1]), ground_height=ctl.support_depth_max,
-            ground_angle=ctl.support_tilt_max, touch_height=ctl.touch_height)
+            ground_angle=ctl.support_tilt_max, touch_height=ctl.touch_height,
+            swing_height=gait.swing_height)
         kin = kin or SymbolicKinematics.from_robot(robot)
         self.function, ins, outs = tick_function(kin, self.constants, self.sampler.sample_sx)
         self._compiled = CompiledFunction(self.function, ins, outs, cache_dir)
@@ -160,8 +171,14 @@ class References:
 
     def _inputs(self, t, q0, v0, jc, sole_rot) -> tuple:
         nodes, base_vel, base_height, base_xy, base_yaw = self.sampler.commanded(t)
+        g = self.ground
         return (q0, v0, jc[0], jc[1], sole_rot[0], sole_rot[1], nodes, base_vel, base_height,
-                base_xy, base_yaw, self.velocity_offset)
+                base_xy, base_yaw, self.velocity_offset, self._gait_nodes(t, nodes),
+                g["support_z"], g["liftoff_z"], g["landing"], g["ground_z"])
+
+    def _gait_nodes(self, t: float, nodes: np.ndarray) -> np.ndarray:
+        """The gait clock's node times of a tick at t (s) with node times ``nodes``."""
+        return nodes if self.gait_time is None else self.sampler.node_times(self.gait_time)
 
     def bind(self, fields: dict[str, np.ndarray]) -> None:
         """Write the tick's fields (the arrays of a :class:`Tick`, contact and approach as
@@ -196,6 +213,10 @@ class References:
                 ins[k][...] = value
             self._commanded_last = motion
         ins[_COMMANDED_AT[5]][...] = self.velocity_offset
+        ins[_GROUND_AT[0]][...] = self._gait_nodes(t, nodes)
+        for k, name in zip(_GROUND_AT[1:], ("support_z", "liftoff_z", "landing", "ground_z"),
+                           strict=True):
+            ins[k][...] = self.ground[name]
 
     def tick_bound(self, t: float, q0: np.ndarray, v0: np.ndarray, jc: list[np.ndarray],
                    sole_rot: list[np.ndarray]) -> None:

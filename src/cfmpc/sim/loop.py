@@ -44,6 +44,7 @@ torque arrival, push start / end); there is no per-physics-step Python work.
 from __future__ import annotations
 
 import copy
+import inspect
 import math
 import platform
 import sys
@@ -60,6 +61,7 @@ from numpy.typing import NDArray
 import cfmpc
 from cfmpc.config import Config, config_hash, to_dict
 from cfmpc.errors import one_line
+from cfmpc.interfaces import ContactReading
 from cfmpc.robot import Robot, mj_to_pin_q, mj_to_pin_v
 from cfmpc.sim.checks import FALL_BAND, fall_reason, implausible_state, unstable_warning
 from cfmpc.sim.log import CHUNK_TICKS, LogRecorder, RunLog
@@ -201,6 +203,12 @@ class Simulation:
         self._ctrl_lo = np.asarray(robot.ctrl_min, dtype=float)
         self._ctrl_hi = np.asarray(robot.ctrl_max, dtype=float)
         self._feet = tuple(robot.mj_foot_geom_ids[s] for s in robot.sides)
+        # a controller whose step takes ``contact`` gets the feet's force readings
+        try:
+            params = inspect.signature(controller.step).parameters
+        except (TypeError, ValueError):
+            params = {}
+        self._takes_contact = "contact" in params
         self._soles = [robot.mj_sole_site_ids[s] for s in robot.sides]
         self._floor = robot.mj_floor_geom_id
         self._ground = plant.ground_geoms if plant is not None else (self._floor,)
@@ -386,11 +394,19 @@ class Simulation:
                     )
                 contact = foot_contact_forces(self.model, d, self._ground, self._feet)
                 heights = d.site_xpos[self._soles, 2].copy()
+                reading = None
+                if self._takes_contact:
+                    # a foot force sensor's reading: the force along each sole's normal
+                    normals = d.site_xmat[self._soles].reshape(-1, 3, 3)[:, :, 2]
+                    reading = ContactReading(np.einsum("ij,ij->i", contact, normals))
                 push = ph.push_force(ph.step)
 
                 c0, w0 = self.clock(), time.perf_counter()
                 try:
-                    res: TickResult = self.controller.step(t, q.copy(), v.copy())
+                    if reading is None:
+                        res: TickResult = self.controller.step(t, q.copy(), v.copy())
+                    else:
+                        res = self.controller.step(t, q.copy(), v.copy(), contact=reading)
                 except Exception as exc:
                     raise _Stop(
                         "error",

@@ -127,7 +127,9 @@ def no_slip_bounds(width: int) -> Callable[[Any, slice], tuple[Any, Any]]:
 
 
 def foot_height_bounds(t, r):
-    """The foot height bound writer: the held support height in stance, [0, h_max] in swing."""
+    """The foot height bound writer: the held support height in stance, [floor, floor +
+    h_max] in swing, floor = the lower of the swing's lift-off and landing heights (held_vals'
+    swing rows; 0 on the flat floor)."""
     c = t.contact[r, :]
     held = t.held_vals[r, [0, 3]]
-    return select(c, held, 0.0), select(c, held, t.h_max)
+    return held, select(c, held, held + t.h_max)
