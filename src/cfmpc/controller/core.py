@@ -116,7 +116,7 @@ class Controller:
         self.terrain = TerrainEstimate(
             footholds=ctl.terrain_footholds, filter=ctl.terrain_filter,
             tilt_max=ctl.terrain_tilt_max, tilt_min=ctl.terrain_tilt_min,
-            depth=ctl.support_depth_max)
+            depth=ctl.support_depth_max, rest=ctl.touch_height)
         nv = robot.nv
         # where each stage's base position / rotation and joint coordinates sit in the
         # concatenated x (WB layout: [dq_base, dq_joints, v]; SRB: [dq_base, v_base, p_l, p_r])

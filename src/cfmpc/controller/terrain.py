@@ -9,10 +9,10 @@ foothold), and the slope is kept within ``tilt_max``; a sole's tilt on a slope b
 ``tilt_min`` is 0.
 
 What the references read (:meth:`TerrainEstimate.height`): the plane's height with the
-soft-contact band removed: a height in [-depth, 0] (m) counts as the floor z = 0, deeper
-ones as ``z + depth`` (the same band a standing foot's support height is clipped to, the
-sole's penetration in MuJoCo's soft contact), so footholds on a flat floor give the flat
-floor exactly.
+soft-contact band removed: a height in [-depth, rest] (m) counts as the floor z = 0, deeper
+ones as ``z + depth``, higher ones as ``z - rest`` (depth: the band a standing foot's support
+height is clipped to, the sole's penetration in MuJoCo's soft contact; rest: the height up to
+which a sole rests on the floor), so footholds on a flat floor give the flat floor exactly.
 """
 
 from __future__ import annotations
@@ -31,12 +31,13 @@ class TerrainEstimate:
     """Filtered ground plane from footholds (see the module doc); heights in m."""
 
     def __init__(self, *, footholds: int, filter: float, tilt_max: float, tilt_min: float,
-                 depth: float) -> None:
+                 depth: float, rest: float = 0.0) -> None:
         self.capacity = int(footholds)
         self.alpha = float(filter)
         self.slope_max = math.tan(float(tilt_max))
         self.slope_min = math.tan(float(tilt_min))
         self.depth = float(depth)
+        self.rest = float(rest)
         self.reset()
 
     def reset(self) -> None:
@@ -90,7 +91,7 @@ class TerrainEstimate:
     def height(self, x: float, y: float) -> float:
         """The ground height the references use at (x, y) (m): the soft-contact band removed."""
         z = self.raw_height(x, y)
-        return z - min(max(z, -self.depth), 0.0)
+        return z - min(max(z, -self.depth), self.rest)
 
     def tilt(self, yaw: float) -> tuple[float, float]:
         """(roll, pitch) (rad) of a sole with this yaw (rad) lying on the plane (ZYX); 0 for a

@@ -10,8 +10,9 @@ detector's hysteresis, :mod:`cfmpc.controller.contact`):
   off the ground earlier in this swing, is measured in contact more than ``tolerance`` before
   its scheduled touchdown: ``tau`` jumps forward to that touchdown (the foot is stance from
   this tick on, and the whole schedule moves with it);
-* late touchdown: the scheduled touchdown of a swinging foot arrives and the foot is not in
-  contact: ``tau`` waits just before that touchdown (the foot stays a swing foot, its landing
+* late touchdown: the scheduled touchdown of a swinging foot arrives and the foot is still
+  not in contact ``tolerance`` after it: ``tau`` goes back to just before that touchdown and
+  waits there (the foot stays a swing foot, its landing
   height reference sinks, :attr:`GaitClock.descent`) for at most ``max_delay``; a contact
   ends the wait, and so does the bound (the schedule then goes on as planned).
 
@@ -62,6 +63,7 @@ class GaitClock:
         self._wait_tau = 0.0  # the touchdown's gait time (s)
         self._lifted = np.zeros(2, dtype=bool)  # off the ground since this swing began
         self._prev_td: np.ndarray | None = None  # last tick's touchdown gait time, inf standing
+        self._due = np.full(2, np.inf)  # scheduled touchdowns not measured yet (gait time)
         self.last_event = np.zeros(2, dtype=np.int8)
         """Event of each foot at the last :meth:`advance` (EVENT_*)."""
         self.events = np.zeros(5, dtype=np.int64)
@@ -111,19 +113,26 @@ class GaitClock:
         # touchdowns the schedule made since the last tick: on time, or late (wait)
         if self._prev_td is not None:
             for i in range(2):
-                td = float(self._prev_td[i])
-                if not (np.isfinite(td) and td <= tau + 1e-12):
-                    continue
-                if contact[i] or not self._lifted[i]:
-                    self._event(i, EVENT_ON_TIME)
-                    self._lifted[i] = False
-                    continue
-                self.waiting, self._wait_start, self._wait_tau = i, t, td
-                self.wait_time = 0.0
-                self._prev_td = None
-                return td - HOLD_MARGIN
+                if np.isfinite(self._prev_td[i]) and self._prev_td[i] <= tau + 1e-12:
+                    self._due[i] = self._prev_td[i]  # the schedule put the foot down
+        for i in range(2):
+            td = float(self._due[i])
+            if not np.isfinite(td):
+                continue
+            if contact[i] or not self._lifted[i]:
+                self._event(i, EVENT_ON_TIME)
+                self._lifted[i], self._due[i] = False, np.inf
+                continue
+            if tau - td < self.tolerance - 1e-12:
+                continue  # within the tolerance: the schedule's touchdown stands
+            # late: wait just before the touchdown, counted from the scheduled one
+            self._due[i] = np.inf
+            self.waiting, self._wait_start, self._wait_tau = i, t - (tau - td), td
+            self.wait_time = tau - td
+            self._prev_td = None
+            return td - HOLD_MARGIN
         self._lifted |= swing & ~contact
-        self._lifted &= swing
+        self._lifted &= swing | np.isfinite(self._due)
         for i in range(2):
             if not swing[i]:
                 continue
