@@ -290,3 +290,36 @@ def test_a_reset_controller_ticks_as_a_new_one(robot):
         assert a.ok and b.ok
         np.testing.assert_array_equal(a.tau, b.tau)
         np.testing.assert_array_equal(a.stats["qp_iter"], b.stats["qp_iter"])
+
+
+def test_contact_readings_that_agree_with_the_clock_change_no_torque(robot):
+    """Force readings that agree with the periodic schedule (a lift-off and a touchdown in
+    the 0.45 s) give the torques of contact=None bit for bit, and log no shift; a foot
+    measured down early in its swing is accepted and shifts the schedule."""
+    from cfmpc.gait.clock import EVENT_EARLY
+    from cfmpc.interfaces import ContactReading
+
+    ctls = [Controller(robot, load_config()) for _ in range(2)]
+    sched = ctls[0].references.sampler.schedule
+    rng = np.random.default_rng(3)
+    q = robot.q_stand.copy()
+    for k in range(45):
+        v = 0.05 * rng.standard_normal(robot.nv)
+        q[:3] += 0.001 * rng.standard_normal(3)
+        t = 0.01 * k
+        reading = ContactReading(np.where(sched.contact(t), 150.0, 0.0))
+        a, b = ctls[0].step(t, q, v), ctls[1].step(t, q, v, contact=reading)
+        np.testing.assert_array_equal(a.tau, b.tau)
+        assert b.stats["gait_shift"][0] == 0.0 and np.isnan(a.stats["contact_measured"]).all()
+        np.testing.assert_array_equal(b.stats["contact_measured"], sched.contact(t))
+    # the left foot (in swing 0.9 .. 1.2 s) measured down at 1.1 s: 0.1 s early
+    ctl = ctls[1]
+    ctl.reset(0.0, robot.q_stand, np.zeros(robot.nv))
+    for k in range(80, 111):
+        t = 0.01 * k
+        f = np.where(sched.contact(t), 150.0, 0.0)
+        f[0] = 150.0 if t >= 1.1 - 1e-9 else f[0]
+        res = ctl.step(t, robot.q_stand, np.zeros(robot.nv), contact=ContactReading(f))
+    assert res.stats["contact_event"][0] == EVENT_EARLY
+    assert res.stats["gait_shift"][0] == pytest.approx(0.1)
+    assert res.contact_plan.all()  # the left foot is stance from this tick on
