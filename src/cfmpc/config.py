@@ -142,11 +142,12 @@ class ControllerConfig(Section):
     flat floor (ours)."""
     delay_ema: float = 0.2
     """Realtime mode: weight of the newest step time in the running delay estimate (ours)."""
-    contact_events: bool = True
+    contact_events: bool = False
     """With foot force readings (Controller.step's ``contact``): the contact schedule follows the
     measured touchdowns (cfmpc.gait.clock) and the ground is estimated from the footholds
-    (cfmpc.controller.terrain); false, or without readings: the periodic clock on flat ground
-    (ours)."""
+    (cfmpc.controller.terrain); false, or without readings: the periodic clock on flat ground,
+    the paper's prescribed schedule (ours; not yet walking slopes or steps, see
+    docs/results/terrain/README.md)."""
     touchdown_force: float = 0.1
     """Normal force, as a fraction of the robot's weight m g, above which a sole is in contact
     (-; ours)."""

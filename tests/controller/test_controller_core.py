@@ -299,7 +299,8 @@ def test_contact_readings_that_agree_with_the_clock_change_no_torque(robot):
     from cfmpc.gait.clock import EVENT_EARLY
     from cfmpc.interfaces import ContactReading
 
-    ctls = [Controller(robot, load_config()) for _ in range(2)]
+    cfg = load_config(overrides={"controller.contact_events": True})
+    ctls = [Controller(robot, cfg) for _ in range(2)]
     sched = ctls[0].references.sampler.schedule
     rng = np.random.default_rng(3)
     q = robot.q_stand.copy()
@@ -323,3 +324,21 @@ def test_contact_readings_that_agree_with_the_clock_change_no_torque(robot):
     assert res.stats["contact_event"][0] == EVENT_EARLY
     assert res.stats["gait_shift"][0] == pytest.approx(0.1)
     assert res.contact_plan.all()  # the left foot is stance from this tick on
+
+
+def test_paper_config_ignores_contact_readings(robot):
+    """configs/paper.toml keeps the paper's prescribed schedule (controller.contact_events
+    false): a reading that contradicts the clock (both feet measured down through a swing)
+    changes no torque and shifts nothing."""
+    from cfmpc.interfaces import ContactReading
+
+    cfg = load_config()
+    assert not cfg.controller.contact_events
+    ctls = [Controller(robot, cfg) for _ in range(2)]
+    for k in range(80, 100):
+        t = 0.01 * k
+        a = ctls[0].step(t, robot.q_stand, np.zeros(robot.nv))
+        b = ctls[1].step(t, robot.q_stand, np.zeros(robot.nv),
+                         contact=ContactReading(np.array([150.0, 150.0])))
+        np.testing.assert_array_equal(a.tau, b.tau)
+        assert b.stats["gait_shift"][0] == 0.0
