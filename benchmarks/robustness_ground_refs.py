@@ -23,8 +23,7 @@ import cfmpc.controller.references as refs
 from cfmpc.config import load_config
 from cfmpc.experiments.robustness import scenario_walk
 
-TERRAINS = ({"step": 0.01}, {"step": 0.02}, {"step": -0.02}, {"slope": 0.0436},
-            {"slope": -0.0436})
+TERRAINS = ("step:1,0.3", "step:2,0.3", "step:-2,0.3", "slope:2.5,0.3", "slope:-2.5,0.3")
 
 
 def _relative_tick(orig):
@@ -69,7 +68,7 @@ def main(modes: list[str]) -> None:
             refs.References.tick = _relative_tick(original)
         cfg = load_config(None, overrides)
         for terrain in TERRAINS:
-            s = scenario_walk(cfg, {"perturbation": {"terrain": terrain}})
+            s = scenario_walk(cfg, {"perturbation": {"terrain": [terrain]}})
             stop = s["extra"]["stop_time_s"]
             print(f"{mode}: {terrain}: {s['outcome']}"
                   + (f" at {stop:.2f} s" if stop is not None else ""), flush=True)

@@ -16,7 +16,7 @@ LAYERS: tuple[frozenset[str], ...] = tuple(frozenset(layer) for layer in (
     {"gait"},
     {"ocp"},
     {"solver"},
-    {"config"},
+    {"config", "terrain"},
     {"controller"},
     {"sim"},
     {"viz"},

@@ -58,6 +58,7 @@ from cfmpc.ocp.config import (
 from cfmpc.resources import CONFIGS, data_dir
 from cfmpc.robot.description import TOML_NAME, parse_description, resolve_robot_folder
 from cfmpc.solver.options import SolverOptions
+from cfmpc.terrain import TerrainError, parse_specs
 
 __all__ = [
     "CONFIG_DIR",
@@ -240,15 +241,24 @@ class SimConfig(Section):
     """Std of the Gaussian initial perturbation of q (m for base position, rad otherwise)."""
     init_v_std: float = 0.0
     """Std of the Gaussian initial perturbation of v (m/s, rad/s)."""
+    terrain: tuple[str, ...] = ()
+    """The simulated ground: terrain specs (cfmpc.terrain.spec: slope:DEG[,X0], step:CM[,X0],
+    stairs:RISE_CM,RUN_CM,COUNT[,X0], rough:AMP_CM[,WAVELENGTH_M[,SEED]]; X0 m ahead of the
+    start along its heading); empty = the flat floor. The plant only: the controller walks
+    blind."""
 
     def validate(self) -> None:
-        """Check positive times, a non-negative seed and perturbation scales."""
+        """Check positive times, a non-negative seed and perturbation scales, the terrain."""
         require(bool(self.robot), "robot", "must not be empty")
         positive(self.timestep, "timestep")
         positive(self.duration, "duration")
         require(self.seed >= 0, "seed", f"must be >= 0, got {self.seed}")
         nonnegative(self.init_q_std, "init_q_std")
         nonnegative(self.init_v_std, "init_v_std")
+        try:
+            parse_specs(self.terrain)
+        except TerrainError as exc:
+            raise FieldValueError("terrain", str(exc)) from None
 
 
 @dataclasses.dataclass(frozen=True, slots=True)

@@ -17,7 +17,6 @@ from cfmpc.sim.perturb import (
     NOMINAL_NOISE,
     Perturbation,
     SensorNoise,
-    Terrain,
     perturbation_from_mapping,
 )
 from cfmpc.sim.plant import Plant
@@ -119,8 +118,8 @@ def test_torque_delay_is_mujocos_actuator_delay(robot):
 
 
 @pytest.mark.parametrize(
-    "terrain", [Terrain(slope=0.087), Terrain(slope=-0.05), Terrain(step=0.02),
-                Terrain(step=-0.03)]
+    "terrain", [("slope:5,0.3",), ("slope:-3,0.3",), ("step:2,0.3",), ("step:-3,0.3",),
+                ("rough:2",)]
 )
 def test_terrain_heights_match_the_model_and_keep_every_id(robot, terrain):
     plant = _plant(robot, terrain=terrain)
@@ -136,10 +135,8 @@ def test_terrain_heights_match_the_model_and_keep_every_id(robot, terrain):
     for x in (-0.5, 0.0, 0.29, 0.31, 1.0, 4.0):
         dist = mujoco.mj_ray(m, d, np.array([x, 0.3, 3.0]), np.array([0.0, 0.0, -1.0]), None, 1,
                              -1, geom)
-        assert 3.0 - dist == pytest.approx(terrain.height(x), abs=1e-9), x
+        assert 3.0 - dist == pytest.approx(plant.ground_height(x, 0.3), abs=1e-9), x
         assert int(geom[0]) in plant.ground_geoms
-    with pytest.raises(ValueError, match="not both"):
-        Terrain(slope=0.1, step=0.01)
 
 
 def test_falls_are_judged_against_the_ground_under_the_base(robot, base_cfg):
@@ -225,7 +222,8 @@ def test_nominal_noise_levels_have_sources():
         ({"state_delay": -0.01}, "perturbation: state_delay: must be in [0, 1] s"),
         ({"payload_ratio": 0}, "payload_ratio: must be > 0"),
         ({"noise": {"joint_pos": -1}}, "noise.joint_pos: must be >= 0"),
-        ({"terrain": {"slope": 0.1, "step": 0.01}}, "terrain.step: give a slope or a step"),
+        ({"terrain": ["slope:0.1,0.3", "step:1,0.3"]},
+         "terrain: step:1,0.3: X0: 0.3 m is not beyond"),
         ({"frction": 0.5}, "frction: unknown key (did you mean 'friction'?)"),
         ({"friction": "low"}, "friction: expected"),
     ],

@@ -13,9 +13,10 @@ from cfmpc.sim.checks import FALL_BAND
 from cfmpc.sim.log import LogError, RunLog
 from cfmpc.sim.logfile import load_log, save_log
 from cfmpc.sim.loop import Simulation, simulate
-from cfmpc.sim.perturb import NOMINAL_NOISE, Perturbation, SensorNoise, Terrain
-from cfmpc.sim.plant import Plant
+from cfmpc.sim.perturb import NOMINAL_NOISE, Perturbation, SensorNoise
+from cfmpc.sim.plant import Plant, plant_for
 from cfmpc.sim.state import foot_contact_forces, initial_state, target_base_height
+from cfmpc.sim.terrain import log_terrain
 from cfmpc.sim.types import (
     ControllerLike,
     LiveCommand,
@@ -32,6 +33,7 @@ from cfmpc.sim.walk import (
     load_controller_factory,
     run_walk,
 )
+from cfmpc.terrain import Terrain
 
 __all__ = [
     "FALL_BAND",
@@ -59,6 +61,8 @@ __all__ = [
     "initial_state",
     "load_controller_factory",
     "load_log",
+    "log_terrain",
+    "plant_for",
     "run_walk",
     "save_log",
     "simulate",

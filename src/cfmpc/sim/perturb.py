@@ -31,8 +31,9 @@ nominal robot) is never touched.
 * Contact (ground geoms get ``priority`` 1, so their parameters govern every contact):
 
   - ``friction``: sliding friction coefficient of the ground (-);
-  - ``terrain`` (:class:`Terrain`): a slope or a step starting ``start_x`` ahead of the
-    origin; the rest of the ground stays at z = 0;
+  - ``terrain``: terrain specs (:mod:`cfmpc.terrain.spec`, e.g. ``("slope:5,0.55",)``),
+    the scene :class:`cfmpc.terrain.Terrain` placed at the robot's start (none: the flat
+    floor);
   - ``floor_timeconst`` (s) / ``floor_dampratio`` (-): the ground's ``solref`` (a soft floor;
     MuJoCo's default is 0.02 s, 1).
 
@@ -43,24 +44,18 @@ height under a point (``Plant.ground_height``), so falls are judged on any terra
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 from cfmpc.config import from_mapping, to_dict
+from cfmpc.terrain import TerrainError, parse_specs
 
 __all__ = [
     "SensorNoise",
     "NOMINAL_NOISE",
     "NOISE_SOURCES",
-    "Terrain",
-    "TERRAIN_LENGTH",
     "Perturbation",
     "perturbation_from_mapping",
 ]
-
-#: How far a slope or step extends beyond its start_x (m).
-TERRAIN_LENGTH = 8.0
-
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class SensorNoise:
@@ -116,49 +111,12 @@ NOISE_SOURCES: dict[str, str] = {
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
-class Terrain:
-    """Uneven ground ahead of the robot: flat at z = 0 for x < ``start_x`` (m), then a
-    ``slope`` (rad, positive = uphill along +x) or a ``step`` (m, positive = up), not both."""
-
-    slope: float = 0.0
-    step: float = 0.0
-    start_x: float = 0.3
-
-    def validate(self) -> None:
-        """|slope| < 0.5 rad, |step| <= 0.2 m, not both, start_x > 0."""
-        if abs(self.slope) >= 0.5:
-            raise ValueError(f"slope: must be in (-0.5, 0.5) rad, got {self.slope!r}")
-        if abs(self.step) > 0.2:
-            raise ValueError(f"step: must be in [-0.2, 0.2] m, got {self.step!r}")
-        if self.slope != 0.0 and self.step != 0.0:
-            raise ValueError("step: give a slope or a step, not both")
-        if self.start_x <= 0.0:
-            raise ValueError(f"start_x: must be > 0 m, got {self.start_x!r}")
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    @property
-    def flat(self) -> bool:
-        """No slope and no step."""
-        return self.slope == 0.0 and self.step == 0.0
-
-    def height(self, x: float, y: float = 0.0) -> float:
-        """Ground height (m) at world (x, y) (m)."""
-        if x < self.start_x or self.flat:
-            return 0.0
-        if self.step != 0.0:
-            return self.step
-        return (min(x, self.start_x + TERRAIN_LENGTH) - self.start_x) * math.tan(self.slope)
-
-
-@dataclasses.dataclass(frozen=True, slots=True)
 class Perturbation:
     """What makes the simulated plant differ from the nominal model (see the module doc).
 
     Defaults are the nominal plant. Units: payload_offset m (base frame), joint_damping
     N m s/rad, joint_friction N m, state_delay / torque_delay / floor_timeconst s; ratios and
-    coefficients dimensionless; ``friction`` None keeps the robot's own.
+    coefficients dimensionless; ``friction`` None keeps the robot's own; ``terrain``: specs.
     """
 
     payload_ratio: float = 1.0
@@ -171,13 +129,14 @@ class Perturbation:
     torque_delay: float = 0.0
     noise: SensorNoise = dataclasses.field(default_factory=SensorNoise)
     friction: float | None = None
-    terrain: Terrain = dataclasses.field(default_factory=Terrain)
+    terrain: tuple[str, ...] = ()
     floor_timeconst: float | None = None
     floor_dampratio: float = 1.0
     seed: int = 0
 
     def validate(self) -> None:
-        """Ranges: positive ratios and scales, non-negative delays, damping and friction."""
+        """Ranges: positive ratios and scales, non-negative delays, damping and friction;
+        well-formed terrain specs."""
         checks = (
             (self.payload_ratio > 0.0, "payload_ratio", "must be > 0"),
             (0.0 <= self.link_error < 1.0, "link_error", "must be in [0, 1)"),
@@ -198,6 +157,10 @@ class Perturbation:
         for ok, name, text in checks:
             if not ok:
                 raise ValueError(f"{name}: {text}, got {getattr(self, name)!r}")
+        try:
+            parse_specs(self.terrain)
+        except TerrainError as exc:
+            raise ValueError(f"terrain: {exc}") from None
 
     def __post_init__(self) -> None:
         self.validate()

@@ -8,6 +8,7 @@ perturbation's meaning: :mod:`cfmpc.sim.perturb`.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 from typing import Any
 
@@ -15,16 +16,17 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from cfmpc.config import Config
 from cfmpc.lie import integrate
 from cfmpc.robot import Robot, mj_to_pin_q, mj_to_pin_v
-from cfmpc.sim.perturb import TERRAIN_LENGTH, Perturbation, Terrain
+from cfmpc.sim.perturb import Perturbation
+from cfmpc.sim.terrain import add_terrain, check_fits, start_pose
 from cfmpc.sim.types import SimError
+from cfmpc.terrain import Terrain, TerrainError
 
-__all__ = ["Plant"]
+__all__ = ["Plant", "plant_for"]
 
 _MIN_MASS = 1e-4  # kg: a body lighter than this after a mass change is an error
-_TERRAIN_WIDTH = 8.0  # m
-_THICK = 0.5  # m: thickness of the terrain boxes
 
 
 # ---------------------------------------------------------------------------------------------
@@ -132,60 +134,6 @@ def _apply_link_error(m: mujoco.MjModel, p: Perturbation) -> None:
         m.body_inertia[b] *= rng.uniform(1.0 - e, 1.0 + e)
 
 
-def _ground_box(
-    body: Any, name: str, center: NDArray[np.float64], half: tuple[float, float, float],
-    quat: NDArray[np.float64] | None = None,
-) -> None:
-    g = body.add_geom()
-    g.name = name
-    g.type = mujoco.mjtGeom.mjGEOM_BOX
-    g.size = list(half)
-    g.pos = [float(x) for x in center]
-    if quat is not None:
-        g.quat = [float(x) for x in quat]
-    g.contype = 1
-    g.conaffinity = 1
-    g.rgba = [0.72, 0.72, 0.68, 1.0]
-
-
-def _add_terrain(spec: Any, t: Terrain) -> tuple[list[str], float]:
-    """Terrain boxes (in a new static body, last, so no existing id moves) and the floor
-    plane's height (m)."""
-    if t.flat:
-        return [], 0.0
-    body = spec.worldbody.add_body()
-    body.name = "cfmpc_terrain"
-    names: list[str] = []
-    w = 0.5 * _TERRAIN_WIDTH
-    x0, length = t.start_x, TERRAIN_LENGTH
-    if t.step != 0.0:
-        h = t.step
-        if h > 0.0:  # a raised block from start_x on; the floor plane stays at 0
-            _ground_box(body, "cfmpc_step", np.array([x0 + 0.5 * length, 0.0, 0.5 * (h - _THICK)]),
-                        (0.5 * length, w, 0.5 * (h + _THICK)))
-            names.append("cfmpc_step")
-            return names, 0.0
-        # a step down: a platform with its top at 0 up to start_x, the floor plane at h
-        _ground_box(body, "cfmpc_platform", np.array([x0 - 0.5 * length, 0.0, -0.5 * _THICK]),
-                    (0.5 * length, w, 0.5 * _THICK))
-        names.append("cfmpc_platform")
-        return names, h
-    th = t.slope
-    R = np.array([[math.cos(th), 0.0, -math.sin(th)], [0.0, 1.0, 0.0],
-                  [math.sin(th), 0.0, math.cos(th)]])  # local x -> (cos th, 0, sin th)
-    quat = _matrix_to_quat_wxyz(R)
-    edge = np.array([x0, 0.0, 0.0])  # top face's rear edge
-    center = edge + R @ np.array([0.5 * length, 0.0, -0.5 * _THICK])
-    _ground_box(body, "cfmpc_ramp", center, (0.5 * length, w, 0.5 * _THICK), quat)
-    names.append("cfmpc_ramp")
-    if th > 0.0:
-        return names, 0.0
-    _ground_box(body, "cfmpc_platform", np.array([x0 - 0.5 * length, 0.0, -0.5 * _THICK]),
-                (0.5 * length, w, 0.5 * _THICK))
-    names.append("cfmpc_platform")
-    return names, length * math.tan(th) - 0.05
-
-
 def _ids_by_name(m: mujoco.MjModel) -> dict[tuple[int, str], int]:
     out = {}
     for obj, n in (
@@ -204,11 +152,11 @@ def _ids_by_name(m: mujoco.MjModel) -> dict[tuple[int, str], int]:
 
 
 def _build_model(
-    robot: Robot, p: Perturbation, timestep: float
+    robot: Robot, p: Perturbation, terrain: Terrain, timestep: float
 ) -> tuple[mujoco.MjModel, list[int]]:
-    """The perturbed MjModel and its ground geom ids (floor first)."""
+    """The perturbed MjModel on ``terrain`` and its ground geom ids (floor first)."""
     spec = robot.make_mj_spec()
-    names, floor_z = _add_terrain(spec, p.terrain)
+    names = add_terrain(spec, terrain)
     if p.torque_delay > 0.0:
         n = math.ceil(p.torque_delay / timestep - 1e-9) + 2
         for act in spec.actuators:
@@ -227,7 +175,6 @@ def _build_model(
         raise SimError(f"perturbation: building the plant moved the ids of {moved[:3]}")
     m.opt.timestep = timestep
     ground = [robot.mj_floor_geom_id] + [mine[(int(mujoco.mjtObj.mjOBJ_GEOM), n)] for n in names]
-    m.geom_pos[robot.mj_floor_geom_id, 2] = floor_z
     for g in names:
         gid = mine[(int(mujoco.mjtObj.mjOBJ_GEOM), g)]
         m.geom_friction[gid] = m.geom_friction[robot.mj_floor_geom_id]
@@ -264,7 +211,8 @@ def _build_model(
 class Plant:
     """One run's simulated plant: the perturbed model, the ground and the sensor model.
 
-    robot: the nominal robot (its model is copied, never changed); perturbation: what differs;
+    robot: the nominal robot (its model is copied, never changed); perturbation: what differs
+    (its terrain specs become :attr:`terrain`, the scene placed at the robot's start pose);
     timestep: the physics step (s) the run uses (the state delay is a whole number of steps).
     The loop calls :meth:`reset` at the run start, :meth:`record` after every physics step
     when :attr:`per_step` is true, and :meth:`measure` at every tick.
@@ -274,9 +222,13 @@ class Plant:
         self.robot = robot
         self.perturbation = perturbation
         self.timestep = float(timestep)
-        self.model, ground = _build_model(robot, perturbation, self.timestep)
+        try:
+            self.terrain = Terrain(perturbation.terrain, start_pose(robot))
+        except TerrainError as exc:
+            raise SimError(str(exc)) from None
+        check_fits(robot, self.terrain)
+        self.model, ground = _build_model(robot, perturbation, self.terrain, self.timestep)
         self.ground_geoms: tuple[int, ...] = tuple(ground)
-        self.terrain = perturbation.terrain
         self.delay_steps = round(perturbation.state_delay / self.timestep)
         self.per_step = self.delay_steps > 0
         self._buffer: collections.deque[tuple[NDArray[np.float64], NDArray[np.float64]]] = (
@@ -286,9 +238,12 @@ class Plant:
         self._rng = np.random.default_rng([perturbation.seed, 4242])
 
     def describe(self) -> dict[str, Any]:
-        """The perturbation and the plant's resulting figures (JSON): total mass (kg)."""
+        """The perturbation and the plant's resulting figures (JSON): total mass (kg), the
+        ground geoms, the terrain scene (:meth:`cfmpc.terrain.Terrain.to_dict`; what a replay
+        rebuilds the ground from)."""
         return {
             "perturbation": self.perturbation.to_dict(),
+            "terrain": self.terrain.to_dict(),
             "mass_kg": float(np.sum(self.model.body_mass)),
             "nominal_mass_kg": float(self.robot.mass),
             "ground_geoms": list(self.ground_geoms),
@@ -297,7 +252,7 @@ class Plant:
 
     def ground_height(self, x: float, y: float) -> float:
         """Ground height (m) under world (x, y) (m)."""
-        return self.terrain.height(x, y)
+        return float(self.terrain.height(x, y))
 
     def reset(self, data: mujoco.MjData) -> None:
         """Start of a run at ``data``'s state: empty the delay buffer, reseed the noise."""
@@ -336,3 +291,18 @@ class Plant:
         if n.joint_vel > 0.0:
             v[6:] += rng.normal(0.0, n.joint_vel, nj)
         return q, v
+
+
+def plant_for(
+    robot: Robot, cfg: Config, perturbation: Perturbation | None = None
+) -> Plant | None:
+    """The plant of a run of ``cfg``: ``perturbation`` (default: the nominal plant) on the
+    terrain of ``sim.terrain``, unless the perturbation names its own terrain (a terrain
+    scenario of the robustness suite replaces it). None for the nominal plant on the flat
+    floor (the loop then simulates the robot's own model)."""
+    p = perturbation if perturbation is not None else Perturbation()
+    if not p.terrain and cfg.sim.terrain:
+        p = dataclasses.replace(p, terrain=tuple(cfg.sim.terrain))
+    if perturbation is None and not p.terrain:
+        return None
+    return Plant(robot, p, cfg.sim.timestep)

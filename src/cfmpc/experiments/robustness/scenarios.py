@@ -51,9 +51,9 @@ def _perturbation_of(key: str, level: float, seed: int) -> dict[str, Any]:
     if key == "noise_scale":
         p["noise"] = to_dict(NOMINAL_NOISE.scaled(level))
     elif key == "slope_deg":
-        p["terrain"] = {"slope": math.radians(level), "start_x": start}
+        p["terrain"] = [f"slope:{float(level)!r},{start!r}"]
     elif key == "step_cm":
-        p["terrain"] = {"step": level / 100.0, "start_x": start}
+        p["terrain"] = [f"step:{float(level)!r},{start!r}"]
     elif key in ("state_delay", "torque_delay"):
         p[key] = level / 1000.0  # ms -> s
     else:
