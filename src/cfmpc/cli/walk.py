@@ -77,6 +77,16 @@ def add_walk(sub: argparse._SubParsersAction) -> None:
         metavar="T,DUR,FX,FY,FZ",
         help="push the base with force (N, world) from T for DUR (s); repeatable",
     )
+    p.add_argument(
+        "--terrain",
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help="simulated ground (the controller walks blind): slope:DEG[,X0], step:CM[,X0], "
+        "stairs:RISE_CM,RUN_CM,COUNT[,X0] (negative rise: down), rough:AMP_CM[,WAVELENGTH_M"
+        "[,SEED]]; X0 m ahead of the start along its heading (default 0.55); repeatable (specs "
+        "compose along the way); replaces sim.terrain",
+    )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument(
         "--viewer",
@@ -144,6 +154,17 @@ def _render_video(log, args: argparse.Namespace, options, robot, progress) -> st
 _WALK = "cfmpc walk"
 
 
+def _terrain_specs(items: list[str]) -> list[str]:
+    """The --terrain specs, checked (a bad one: ``--terrain SPEC: FIELD: ...``)."""
+    from cfmpc.terrain import TerrainError, parse_specs
+
+    try:
+        parse_specs(items)
+    except TerrainError as exc:
+        raise TerrainError(f"--terrain {exc}") from None
+    return list(items)
+
+
 def _fmt(x: object, spec: str) -> str:
     return "n/a" if x is None else format(x, spec)
 
@@ -155,7 +176,9 @@ def cmd_walk(args: argparse.Namespace) -> int:
     from cfmpc.robot import load_robot
     from cfmpc.sim import Push, load_controller_factory, run_walk
     from cfmpc.sim.logfile import check_out_dir
+    from cfmpc.sim.terrain import check_fits
     from cfmpc.sim.walk import default_out_dir
+    from cfmpc.terrain import Terrain
     from cfmpc.viz.plots import plot_run
     from cfmpc.viz.render import CameraView, gl_backend
     from cfmpc.viz.viewer import open_interactive_viewer
@@ -165,9 +188,12 @@ def cmd_walk(args: argparse.Namespace) -> int:
         overrides = {key: flags[dest] for dest, key in WALK_OVERRIDES.items()}
         overrides = {k: v for k, v in overrides.items() if v is not None}
         overrides.update(parse_overrides(args.set, "--set"))
+        if args.terrain:
+            overrides["sim.terrain"] = _terrain_specs(args.terrain)
         cfg = load_config(args.config, overrides, overrides_source="command line")
         pushes = [Push.parse(p) for p in args.push]
         robot = load_robot(cfg.sim.robot)
+        check_fits(robot, Terrain(cfg.sim.terrain))  # before the run, not in it
         factory = load_controller_factory()
         video = _video_options(args) if args.video else None
         view = CameraView.parse(args.camera) if args.viewer else None
@@ -222,6 +248,8 @@ def cmd_walk(args: argparse.Namespace) -> int:
         f"{h.n_wb} WB + {h.n_srb} SRB), {cfg.solver.max_iter} SQP iters, "
         f"{cfg.controller.rate_hz:g} Hz ({mode})"
     )
+    if s.get("terrain"):
+        print(f"  terrain: {' + '.join(s['terrain'])} (the controller walks blind)")
     verdict = s["outcome"] if s["reason"] is None else f"{s['outcome']}: {s['reason']}"
     print(f"  outcome: {verdict} ({s['ticks']} ticks, {s['duration_s']:.2f} s simulated)")
     print(

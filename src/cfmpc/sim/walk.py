@@ -4,8 +4,9 @@
 ``cfmpc.controller.make_controller(robot, cfg)`` (imported lazily), unless a
 ``controller_factory`` is passed (tests, baselines). Files written in ``out_dir``:
 ``log.npz`` + ``meta.json`` (:mod:`cfmpc.sim.logfile`) and ``summary.json``
-(:func:`cfmpc.sim.metrics.summarize`). The plots of ``cfmpc walk``
-(:func:`cfmpc.viz.plots.plot_run`) are drawn by the command line from the result's log.
+(:func:`cfmpc.sim.metrics.summarize`, with ``terrain``: the specs of the ground walked on).
+The plots of ``cfmpc walk`` (:func:`cfmpc.viz.plots.plot_run`) are drawn by the command line
+from the result's log.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from cfmpc.robot import Robot, load_robot
 from cfmpc.sim.log import RunLog, json_safe
 from cfmpc.sim.logfile import LOG_FILE, META_FILE
 from cfmpc.sim.loop import simulate
+from cfmpc.sim.plant import plant_for
+from cfmpc.sim.terrain import log_terrain
 from cfmpc.sim.types import ControllerLike
 
 __all__ = [
@@ -75,14 +78,17 @@ def run_walk(
 
     robot: default ``load_robot(cfg.sim.robot)``; controller_factory: default
     :func:`load_controller_factory`; sim_options (pushes, callbacks, observers, live, plant,
-    ...): the keyword arguments of :class:`~cfmpc.sim.loop.Simulation`. The log is saved
-    even if the run stops on an error.
+    ...): the keyword arguments of :class:`~cfmpc.sim.loop.Simulation`; without a ``plant``
+    the run's plant is :func:`~cfmpc.sim.plant.plant_for` (``sim.terrain``'s ground). The log
+    is saved even if the run stops on an error.
     """
     from cfmpc.sim.metrics import summarize
 
     out = Path(out_dir) if out_dir is not None else default_out_dir()
     factory = controller_factory if controller_factory is not None else load_controller_factory()
     rob = robot if robot is not None else load_robot(cfg.sim.robot)
+    if sim_options.get("plant") is None:
+        sim_options["plant"] = plant_for(rob, cfg)
     controller = factory(rob, cfg)
     log = simulate(
         rob,
@@ -93,6 +99,7 @@ def run_walk(
         **sim_options,
     )
     summary = summarize(log, cfg)
+    summary["terrain"] = list(log_terrain(log.meta).specs)
     text = json.dumps(json_safe(summary), indent=2, allow_nan=False) + "\n"
     summary_path = out / SUMMARY_FILE
     summary_path.write_text(text)

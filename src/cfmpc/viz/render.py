@@ -7,8 +7,8 @@ because PyOpenGL binds its platform once per process. Neither working is one
 :class:`RenderError` line naming both reasons.
 
 :func:`render_model` dresses a copy of the robot's model for pictures only (checker floor,
-sky, directional light); bodies, joints and geoms are those of the simulation, so a MuJoCo
-state of the run can be shown as it is.
+sky, directional light); bodies, joints and geoms are those of the simulation (its terrain
+included), so a MuJoCo state of the run can be shown as it is.
 """
 
 from __future__ import annotations
@@ -28,6 +28,8 @@ from numpy.typing import NDArray
 
 from cfmpc.errors import CfmpcError
 from cfmpc.robot import Robot
+from cfmpc.sim.terrain import add_terrain
+from cfmpc.terrain import Terrain
 
 __all__ = [
     "BACKENDS",
@@ -133,12 +135,17 @@ def _gl_context(backend: str, width: int, height: int) -> Any:
 
 
 def render_model(
-    robot: Robot, width: int = 1280, height: int = 720, robot_alpha: float = 0.6
+    robot: Robot,
+    width: int = 1280,
+    height: int = 720,
+    robot_alpha: float = 0.6,
+    terrain: Terrain | None = None,
 ) -> mujoco.MjModel:
     """The robot's model with picture-only visuals: a 0.5 m checker floor, a sky gradient,
     a directional light, coarser round geoms, the robot's geoms at opacity ``robot_alpha``
     (so the plan drawn inside the feet and the pelvis shows) and an offscreen buffer of
-    width x height pixels."""
+    width x height pixels; on ``terrain`` (the simulated plant's geometry, built by
+    :func:`cfmpc.sim.terrain.add_terrain`, with a warmer checker)."""
     spec = robot.make_mj_spec()
     spec.add_texture(
         name="cfmpc_floor", type=mujoco.mjtTexture.mjTEXTURE_2D,
@@ -161,13 +168,32 @@ def render_model(
             g.rgba = [1.0, 1.0, 1.0, 1.0]
         else:
             g.rgba = [g.rgba[0], g.rgba[1], g.rgba[2], g.rgba[3] * robot_alpha]
+    names = add_terrain(spec, terrain) if terrain is not None else []
+    if names:
+        spec.add_texture(
+            name="cfmpc_terrain", type=mujoco.mjtTexture.mjTEXTURE_2D,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=256, height=256,
+            rgb1=[0.66, 0.62, 0.55], rgb2=[0.56, 0.52, 0.46],
+            mark=mujoco.mjtMark.mjMARK_EDGE, markrgb=[0.74, 0.71, 0.66],
+        )  # fmt: skip
+        ground = spec.add_material(name="cfmpc_terrain")
+        ground.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "cfmpc_terrain"
+        ground.texrepeat = [2.0, 2.0]
+        ground.texuniform = True
+        for name in names:
+            g = spec.geom(name)
+            g.material = "cfmpc_terrain"
+            g.rgba = [1.0, 1.0, 1.0, 1.0]
     for light in spec.lights:
         light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
         light.dir = [0.3, 0.5, -1.0]
         light.diffuse = [0.75, 0.75, 0.75]
     model = spec.compile()
     ref = robot.mj_model
-    if (model.nq, model.nv, model.nbody, model.ngeom) != (ref.nq, ref.nv, ref.nbody, ref.ngeom):
+    added = (1 if names else 0, len(names))
+    if (model.nq, model.nv, model.nbody - added[0], model.ngeom - added[1]) != (
+        ref.nq, ref.nv, ref.nbody, ref.ngeom
+    ):
         raise RenderError(f"{robot.desc.xml_path}: the picture model differs from the robot's")
     # coarser spheres and capsules than MuJoCo's 28 x 16 (the same picture at 720p, ~20 % less
     # time on software GL, mostly for the overlay's many small spheres)
@@ -219,15 +245,17 @@ CAMERAS: dict[str, CameraView] = {
 }
 
 
-def aim_camera(cam: Any, view: CameraView, target: Any, *, angles: bool = True) -> None:
+def aim_camera(
+    cam: Any, view: CameraView, target: Any, *, angles: bool = True, ground: float = 0.0
+) -> None:
     """Point a MuJoCo camera (``mujoco.MjvCamera``: a renderer's, or the passive viewer's
-    ``cam``) at target (x, y in m; the look-at point at the view's height above the floor) as a
-    free camera; angles: also set the view's azimuth, elevation and distance (False keeps the
-    ones a viewer's user chose)."""
+    ``cam``) at target (x, y in m; the look-at point at the view's height above the ground,
+    whose height there is ``ground``, m) as a free camera; angles: also set the view's
+    azimuth, elevation and distance (False keeps the ones a viewer's user chose)."""
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     if angles:
         cam.azimuth, cam.elevation, cam.distance = view.azimuth, view.elevation, view.distance
-    cam.lookat[:] = [float(target[0]), float(target[1]), view.height]
+    cam.lookat[:] = [float(target[0]), float(target[1]), view.height + float(ground)]
 
 
 def project_points(
@@ -296,9 +324,10 @@ class OffscreenRenderer:
         self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
         self._buf = np.empty((self.height, self.width, 3), dtype=np.uint8)
 
-    def look(self, view: CameraView, target: NDArray[np.float64]) -> None:
-        """Point the camera at target (x, y in m; the view's height above the floor)."""
-        aim_camera(self.camera, view, target)
+    def look(self, view: CameraView, target: NDArray[np.float64], ground: float = 0.0) -> None:
+        """Point the camera at target (x, y in m; the view's height above the ground, at
+        height ``ground`` m there)."""
+        aim_camera(self.camera, view, target, ground=ground)
 
     def render(
         self,

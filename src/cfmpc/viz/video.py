@@ -6,7 +6,9 @@ before ``t_to`` (default: the end of the run). Everything comes from the log (re
 runs inside the simulation, so a run's solve times do not depend on it), and a frame depends
 only on its time: ``cfmpc replay LOG --video`` of a walk's log gives the frames of
 ``cfmpc walk --video``. The camera looks at the base position averaged over +-0.5 s of the
-log (a steady picture through the gait's sway). Text line: time, commanded velocity, measured
+log (a steady picture through the gait's sway), at the view's height above the ground there.
+The ground is the run's terrain, rebuilt from the log's metadata
+(:func:`cfmpc.sim.terrain.log_terrain`). Text line: time, commanded velocity, measured
 velocity (heading frame, mean over the last 0.5 s), the tick's solve time and the fallbacks so
 far. Videos narrower than 1280 px are rendered at the smallest integer multiple of their size
 that is at least 1280 px wide and scaled down (same picture at every size).
@@ -34,6 +36,7 @@ from cfmpc.errors import CfmpcError
 from cfmpc.robot import Robot, load_robot
 from cfmpc.sim.log import RunLog
 from cfmpc.sim.metrics import heading_velocity
+from cfmpc.sim.terrain import log_terrain
 from cfmpc.viz.overlay import OverlayStyle, PlanOverlay, draw_plan, status_text
 from cfmpc.viz.render import CameraView, OffscreenRenderer, RenderError, render_model
 
@@ -199,10 +202,12 @@ class LogFrames:
         o = self.options
         self.scale = max(1, math.ceil(_LAYOUT_WIDTH / int(o.width)))
         rw, rh = self.scale * int(o.width), self.scale * int(o.height)
-        self.model = render_model(self.robot, rw, rh)
+        self.terrain = log_terrain(log.meta)
+        self.model = render_model(self.robot, rw, rh, terrain=self.terrain)
         self.data = mujoco.MjData(self.model)
         self.overlay = PlanOverlay(self.robot, self.cfg)
         self._lookat = self._smoothed_base()
+        self._ground = self.terrain.height(self._lookat[:, 0], self._lookat[:, 1])
         self._measured, self._fallbacks = self._status_arrays()
         self.renderer = OffscreenRenderer(self.model, rw, rh, backend=backend)
 
@@ -253,7 +258,7 @@ class LogFrames:
         d.qpos[:] = log.qpos[i]
         d.qvel[:] = log.qvel[i]
         mujoco.mj_forward(self.model, d)
-        self.renderer.look(self.view, self._lookat[i])
+        self.renderer.look(self.view, self._lookat[i], float(self._ground[i]))
         show = self.options.overlays if overlays is None else overlays
         if not show:
             return self.renderer.render(d)

@@ -11,7 +11,8 @@ The window opens on the video's tracking camera (:data:`cfmpc.viz.render.CAMERAS
 or another view): a free camera at the view's azimuth, elevation and distance, looking at the
 base at the view's height. It follows the base as it walks: its look-at point is the mean base
 position of the last 0.5 s (the video centres that mean on the frame, a live window cannot
-look ahead); rotating and zooming the window's camera are kept.
+look ahead), at the view's height above the ground of ``sim.terrain`` there (the window shows
+the simulated model, terrain included); rotating and zooming the window's camera are kept.
 """
 
 from __future__ import annotations
@@ -28,7 +29,9 @@ from cfmpc.config import Config
 from cfmpc.lie import yaw
 from cfmpc.robot import Robot
 from cfmpc.sim.metrics import heading_velocity
+from cfmpc.sim.terrain import start_pose
 from cfmpc.sim.types import LiveCommand, TickInfo
+from cfmpc.terrain import Terrain
 from cfmpc.viz.keys import KeyCommands
 from cfmpc.viz.overlay import OverlayStyle, PlanOverlay, draw_plan, status_text
 from cfmpc.viz.render import CAMERAS, CameraView, aim_camera
@@ -90,6 +93,8 @@ class InteractiveViewer:
         self.view = view or CAMERAS["track"]
         self._base: collections.deque[tuple[float, np.ndarray]] = collections.deque()
         self.lookat = np.zeros(2)
+        self.terrain = Terrain(cfg.sim.terrain, start_pose(robot))
+        self.ground = 0.0
         self._viewer: Any = None
         self._closed = False
         self._yaw = 0.0
@@ -120,13 +125,14 @@ class InteractiveViewer:
         self._yaw = float(yaw(q[3:7]))
         self.last_text = self._text(info)
         self.lookat = self._follow(info.t_now, info.data.qpos[:2])
+        self.ground = float(self.terrain.height(self.lookat[0], self.lookat[1]))
         if self._closed:
             return
         if self._viewer is None:
             self._viewer = self._launch(info.model, info.data, self.keys.press)
             self._t0_wall, self._t0_sim = time.perf_counter(), info.t_now
             with self._viewer.lock():
-                aim_camera(self._viewer.cam, self.view, self.lookat)
+                aim_camera(self._viewer.cam, self.view, self.lookat, ground=self.ground)
         if not self._viewer.is_running():
             self.close()
             return
@@ -160,7 +166,8 @@ class InteractiveViewer:
 
         v = self._viewer
         with v.lock():
-            aim_camera(v.cam, self.view, self.lookat, angles=False)  # follow the base
+            aim_camera(v.cam, self.view, self.lookat, angles=False,
+                       ground=self.ground)  # follow the base
             scn = v.user_scn
             scn.ngeom = 0
             draw_plan(scn, geo, self.style, push_preview=self.keys.push_force(self._yaw))
