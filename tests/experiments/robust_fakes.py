@@ -3,8 +3,10 @@ and Ray workers and ``cfmpc robustness --walk robust_fakes:fake_scenario_walk`` 
 
 Rules: a push recovers up to ``push_limit(direction, phase)`` N s; a level run fails for
 friction < 0.45, payload ratio > 1.3, state delay > 25 ms, and noise scale > 3 on odd seeds
-only (a stochastic failure); commands track vx and vy exactly and wz at half its value (so
-the tracking goal is missed on wz), and the -0.2 m/s step falls at 3.5 s.
+only (a stochastic failure); a terrain run fails above ``TERRAIN_LIMITS[set]`` (its run 2,
+the third start place, of slope_down already above 4 deg); commands track vx and vy exactly
+and wz at half its value (so the tracking goal is missed on wz), and the -0.2 m/s step falls
+at 3.5 s.
 """
 
 from __future__ import annotations
@@ -22,8 +24,18 @@ def push_limit(direction_deg: float, phase: str) -> float:
     return base + 6.0 * math.cos(math.radians(direction_deg))
 
 
+#: The largest terrain size (deg or cm) the fake robot walks, per terrain limit.
+TERRAIN_LIMITS = {"slope_up": 3.3, "slope_down": 5.5, "step_up": 1.2, "step_down": 2.6,
+                  "stairs_up": 4.5, "stairs_down": 7.0, "rough": 1.7}
+
+
 def _fails(scenario: Mapping[str, Any], seed: int) -> bool:
     kind = scenario["kind"]
+    if kind == "terrain":
+        limit = TERRAIN_LIMITS[scenario["set"]]
+        if scenario["set"] == "slope_down" and scenario["spec"].endswith(",0.42"):
+            limit = 4.0
+        return scenario["size"] > limit
     if kind == "push":
         return scenario["impulse_Ns"] > push_limit(scenario["direction_deg"], scenario["phase"])
     if kind == "level":

@@ -11,12 +11,13 @@ import os
 
 import numpy as np
 import pytest
-from robust_fakes import fake_scenario_walk, push_limit
+from robust_fakes import TERRAIN_LIMITS, fake_scenario_walk, push_limit
 from sweep_fakes import TESTS_DIR
 
 from cfmpc.cli import main
 from cfmpc.config import load_config
 from cfmpc.experiments import robustness as R
+from cfmpc.experiments.robustness import rounds
 from cfmpc.experiments.robustness import scenarios as robustness_scenarios
 from cfmpc.experiments.robustness import suites as robustness_suites
 from cfmpc.experiments.sweep.results import read_rows
@@ -251,6 +252,97 @@ def test_crashed_runs_are_rows_and_the_report_still_comes(base, tmp_path, capsys
     assert again["executed"] == 8
 
 
+def _terrain_suite() -> R.Suite:
+    full = {t.name: t for t in R.SUITES["full"]().terrain}
+    terrain = (
+        dataclasses.replace(full["slope_up"], duration=2.0),
+        dataclasses.replace(full["slope_down"], duration=2.0),
+        dataclasses.replace(full["stairs_up"], seeds=2, duration=2.0, run_cm=30.0),
+        dataclasses.replace(full["rough"], seeds=1, duration=2.0),
+    )
+    return R.Suite("terrain", "test suite", None, (), (), terrain)
+
+
+def test_terrain_specs_of_the_suite_place_the_feature_per_run():
+    full = {t.name: t for t in R.SUITES["full"]().terrain}
+    assert set(full) == {"slope_up", "slope_down", "step_up", "step_down", "stairs_up",
+                         "stairs_down", "rough"}
+    assert R.terrain_spec(full["slope_up"], 2.5, 0) == "slope:2.5,0.3"
+    assert R.terrain_spec(full["slope_down"], 2.5, 1) == "slope:-2.5,0.36"
+    assert R.terrain_spec(full["step_down"], 3.0, 2) == "step:-3.0,0.42"
+    assert R.terrain_spec(full["stairs_down"], 4.0, 0) == "stairs:-4.0,25.0,6,0.3"
+    assert R.terrain_spec(full["rough"], 1.5, 2) == "rough:1.5,0.5,2"
+    for t in full.values():  # every spec of the suite parses, and its scene is not flat
+        from cfmpc.terrain import Terrain
+
+        assert not Terrain((R.terrain_spec(t, t.start, 2),)).flat
+
+
+def test_terrain_limits_are_bisected_over_every_start_place(base, tmp_path):
+    suite = _terrain_suite()
+    counts = R.run_suite(suite, base, tmp_path, walk_fn=fake_scenario_walk, progress=False,
+                        runs_dir=tmp_path / "ledger")
+    rows = read_rows(tmp_path / "results.csv")
+    assert counts["executed"] == len(rows) == counts["total"] and counts["rounds"] >= 4
+    for r in rows:  # each run walks its own start place, the plant gets the spec
+        scen = r["params"]
+        assert scen["family"] == "contact" and r["repeat"] in range(3)
+    report = R.build_report(suite, base, rows)
+    limits = {t["name"]: t for t in report["families"]["contact"]["limits"]}
+    assert report["families"]["contact"]["sets"] == []
+    for name in ("slope_up", "stairs_up", "rough"):
+        t, true = limits[name], TERRAIN_LIMITS[name]
+        assert t["complete"] and t["limit"] <= true < t["first_fail"], t
+        assert t["first_fail"] - t["limit"] <= next(
+            x.resolution for x in suite.terrain if x.name == name) + 1e-9
+    # slope_down: the third start place falls above 4 deg, the other two only above 5.5
+    down = limits["slope_down"]
+    assert (down["limit"], down["first_fail"]) == (4.0, 4.5)
+    assert down["fall_times_s"] == [pytest.approx(1.2)]  # one of the three runs at 4.5 fell
+    sizes = {s for s, _ in down["tried"]}
+    assert down["runs"] == 3 * len(sizes)
+    assert limits["stairs_up"]["runs"] == 2 * len(limits["stairs_up"]["tried"])
+    assert limits["stairs_up"]["example_spec"].startswith("stairs:5.0,30.0,6,")
+    goals = {g["goal"]: g for g in report["goals"]}
+    assert goals["slope up of 5 deg walked blind (2 s, 3 start places)"]["met"] is False
+    assert goals["rough of 1.5 cm walked blind (2 s, 1 start places)"]["met"] is True
+    again = R.run_suite(suite, base, tmp_path, walk_fn=fake_scenario_walk, progress=False,
+                        runs_dir=tmp_path / "ledger")
+    assert again["executed"] == 0 and again["skipped"] == counts["total"]
+    # a changed definition (the stairs' run) is new runs; the old rows drop out
+    wider = R.Suite("terrain", "test suite", None, (), (), tuple(
+        dataclasses.replace(t, run_cm=35.0) if t.name == "stairs_up" else t
+        for t in suite.terrain))
+    third = R.run_suite(wider, base, tmp_path, walk_fn=fake_scenario_walk, progress=False,
+                        runs_dir=tmp_path / "ledger")
+    assert third["executed"] == limits["stairs_up"]["runs"]
+    rep = R.build_report(wider, base, read_rows(tmp_path / "results.csv"))
+    st = next(t for t in rep["families"]["contact"]["limits"] if t["name"] == "stairs_up")
+    assert st["runs"] == limits["stairs_up"]["runs"] and st["example_spec"].count("35.0") == 1
+    files = R.write_report(report, tmp_path)
+    assert sorted(p.name for p in files) == ["report.json", "report.md", "terrain_limits.png"]
+    md = (tmp_path / "report.md").read_text()
+    assert "### Terrain limits" in md and "| slope_down | 4 deg (fails at 4.5 deg) | 1.20 |" in md
+
+
+def test_an_unfinished_terrain_size_waits_for_its_runs(base):
+    t = dataclasses.replace(_terrain_suite().terrain[0], seeds=3)
+    suite = R.Suite("t", "test", None, (), (), (t,))
+    b = robustness_scenarios.TaskBuilder(suite, base)
+    first = R.plan_round(suite, base, [])
+    assert [task.params["size"] for task in first] == [1.0, 1.0, 1.0]
+    assert len({task.scenario["spec"] for task in first}) == 3
+    row = {"params": first[0].params, "repeat": 0, "config_hash": first[0].config_hash,
+           "base_hash": b.base_hash, "status": "ok", "extra": {"success": True}}
+    assert [task.key for task in R.plan_round(suite, base, [row])] == [x.key for x in first]
+    rows = [dict(row, params=x.params, repeat=x.repeat, config_hash=x.config_hash)
+            for x in first]
+    nxt = R.plan_round(suite, base, rows)
+    assert sorted({task.params["size"] for task in nxt}) == [1.0, 2.0]  # doubled
+    assert rounds.terrain_history(rounds.terrain_runs(t, rows), 3) == [(1.0, True)]
+    assert rounds.terrain_history(rounds.terrain_runs(t, rows[:2]), 3) == []
+
+
 def test_select_reduces_a_suite():
     full = R.SUITES["full"]()
     small = R.select(full, families=["pushes", "contact"], seeds=1, directions=4,
@@ -260,7 +352,11 @@ def test_select_reduces_a_suite():
     assert small.pushes.directions == (0.0, 90.0, 180.0, 270.0) and small.pushes.phases == ("ds",)
     only = R.select(full, sets=["friction", "commands"])
     assert [s.name for s in only.levels] == ["friction"] and only.pushes is None
-    assert len(only.commands) == len(full.commands)
+    assert len(only.commands) == len(full.commands) and only.terrain == ()
+    assert {t.name for t in small.terrain} == {t.name for t in full.terrain}
+    assert all(t.seeds == 1 for t in small.terrain)
+    slope = R.select(full, sets=["slope_up"])
+    assert [t.name for t in slope.terrain] == ["slope_up"] and slope.levels == ()
 
 
 # ------------------------------------------------------------------------- command line
@@ -281,7 +377,9 @@ def test_cli_quick_suite_with_a_stand_in_walk_then_plot(tmp_path, capsys):
         png.unlink()
     assert main(["plot", str(tmp_path)]) == 0
     printed = capsys.readouterr().out.split()
-    assert len(printed) == 5 and all(os.path.exists(p) for p in printed)
+    assert len(printed) == 6 and all(os.path.exists(p) for p in printed)
+    limits = report["families"]["contact"]["limits"]
+    assert [(t["name"], t["runs"], t["tried"]) for t in limits] == [("rough", 1, [[1.5, True]])]
     assert main(_cli(tmp_path, "--suite", "quick", "--dry-run")) == 0
     assert "0 to run" in capsys.readouterr().out
 
@@ -291,6 +389,11 @@ def test_cli_dry_run_lists_the_first_round(tmp_path, capsys):
                      "--dry-run")) == 0
     text = capsys.readouterr().out
     assert "16 runs planned now, 16 to run" in text and "set=state_delay level=40.0" in text
+    assert main(_cli(tmp_path, "--suite", "full", "--family", "contact", "--only", "stairs_down",
+                     "--dry-run")) == 0
+    text = capsys.readouterr().out
+    assert "3 runs planned now, 3 to run" in text
+    assert "family=contact set=stairs_down size=2.0" in text and "seed 2 20 s" in text
 
 
 @pytest.mark.parametrize(

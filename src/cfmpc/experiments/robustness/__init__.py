@@ -19,7 +19,8 @@ progress bar per round. The report (:func:`build_report`) goes to ``OUT/report.j
 ``OUT/report.md`` and ``OUT/plots/*.png``; ``cfmpc plot OUT`` redraws the plots from the JSON.
 
 Modules: ``suites`` (the families and suites as data), ``scenarios`` (scenarios -> runs),
-``walk`` (the walk of one scenario), ``rounds`` (running in rounds, the push bisection),
+``walk`` (the walk of one scenario), ``rounds`` (running in rounds, the push and terrain
+bisections),
 ``report`` (the report and its files), ``markdown``, ``plots``, ``cli`` (the body of
 ``cfmpc robustness``). This package is their public face.
 """
@@ -42,7 +43,12 @@ from cfmpc.experiments.robustness.rounds import (
     plan_round,
     run_suite,
 )
-from cfmpc.experiments.robustness.scenarios import TERRAIN_START, TERRAIN_START_STEP, push_start
+from cfmpc.experiments.robustness.scenarios import (
+    TERRAIN_START,
+    TERRAIN_START_STEP,
+    push_start,
+    terrain_spec,
+)
 from cfmpc.experiments.robustness.suites import (
     COMMAND_GRID,
     FAMILIES,
@@ -51,11 +57,13 @@ from cfmpc.experiments.robustness.suites import (
     PUSH_DURATION,
     PUSH_RECOVERY,
     SUITES,
+    TERRAIN_KINDS,
     CommandRun,
     LevelSet,
     PushSet,
     RobustnessError,
     Suite,
+    TerrainLimit,
     select,
 )
 from cfmpc.experiments.robustness.walk import CommandProfile, scenario_walk
@@ -72,6 +80,8 @@ __all__ = [
     "COMMAND_GRID",
     "LevelSet",
     "PushSet",
+    "TerrainLimit",
+    "TERRAIN_KINDS",
     "CommandRun",
     "Suite",
     "RobustnessError",
@@ -80,6 +90,7 @@ __all__ = [
     "TERRAIN_START_STEP",
     "select",
     "push_start",
+    "terrain_spec",
     "bisect_next",
     "bisect_limit",
     "scenario_walk",

@@ -55,7 +55,7 @@ def cli_robustness(args: Any, stream: TextIO | None = None) -> int:
         done = {row_key(r) for r in result_rows(path)}
         todo = [t for t in tasks if t.key not in done]
         print(f"cfmpc robustness {suite.name}: {len(tasks)} runs planned now, {len(todo)} to "
-              f"run -> {path} (push bisections add rounds)", file=out_stream)
+              f"run -> {path} (push and terrain bisections add rounds)", file=out_stream)
         for t in todo:
             print("  " + " ".join(f"{k}={v}" for k, v in t.params.items())
                   + f" seed {t.seed} {t.build_config().sim.duration:g} s", file=out_stream)

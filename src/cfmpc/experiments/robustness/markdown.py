@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["render_markdown", "fmt", "limit_text"]
+__all__ = ["render_markdown", "fmt", "limit_text", "terrain_limit_text"]
 
 def fmt(x: Any, spec: str) -> str:
     """``format(x, spec)``, or "n/a" for None."""
@@ -28,6 +28,49 @@ def limit_text(s: Mapping[str, Any]) -> str:
             parts.append(f"{word} {lim:g}" + (f" (fails at {ff:g})" if ff is not None
                                               else " (all tested levels)"))
     return f"{', '.join(parts)} ({s['unit']})"
+
+
+def terrain_limit_text(t: Mapping[str, Any]) -> str:
+    """A terrain limit as text: the largest size walked at every start place, where it fails
+    (``>= x``: walked at the cap; "fails at the smallest size" when nothing was walked)."""
+    unit = t["unit"]
+    if not t["tried"]:
+        return "not run"
+    lo, hi = t["limit"], t["first_fail"]
+    if t["capped"]:
+        text = f">= {lo:g} {unit} (walked at the cap)"
+    elif lo == 0.0 and hi is not None:
+        text = f"0 {unit} (fails at {hi:g} {unit}, the smallest size tried)"
+    else:
+        text = f"{lo:g} {unit}" + (f" (fails at {hi:g} {unit})" if hi is not None else "")
+    return text + ("" if t["complete"] else " (unfinished)")
+
+
+def _terrain_lines(limits: list[Mapping[str, Any]]) -> list[str]:
+    lines = ["", "### Terrain limits", "",
+             "Per kind the largest size walked blind at every start place, bisected (from the "
+             "start size, doubling up to the cap, then halving the bracket to the resolution). "
+             "Falls: the stop times (s) of the runs at the first failing size.", "",
+             "| terrain | limit | falls at first fail (s) | slowest walk at the limit (m/s) | "
+             "sizes tried (ok / FAIL) | runs | goal |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for t in limits:
+        tried = ", ".join(f"{size:g}" + ("" if ok else " FAIL") for size, ok in t["tried"])
+        falls = ", ".join(f"{x:.2f}" for x in t["fall_times_s"]) or "-"
+        goal = "-"
+        if t["goal"] is not None:
+            met = {True: "met", False: "**missed**", None: "n/a"}[t["goal_met"]]
+            goal = f"{t['goal']:g} {t['unit']}: {met}"
+        lines.append(f"| {t['name']} | {terrain_limit_text(t)} | {falls} | "
+                     f"{fmt(t['min_speed_at_limit_mps'], '.3f')} | {tried or '-'} | "
+                     f"{t['runs']} | {goal} |")
+    lines.append("")
+    for t in limits:
+        lines.append(f"- `{t['name']}`: {t['description']} ({t['seeds']} run"
+                     f"{'s' if t['seeds'] > 1 else ''} per size, {t['duration_s']:g} s walks; "
+                     f"e.g. `{t['example_spec']}`)."
+                     + (f" Stops: {'; '.join(t['reasons'][:2])}." if t["reasons"] else ""))
+    return lines
 
 
 def _success_text(e: Mapping[str, Any]) -> str:
@@ -108,10 +151,12 @@ def render_markdown(report: Mapping[str, Any]) -> str:
                       "multiples): " + ", ".join(f"{k} {v:g}" for k, v in lv.items())
                       + " (rad, rad/s, rad, rad/s, m/s). Sources: "
                       + "; ".join(f"{k}: {v}" for k, v in report["noise_sources"].items()), ""]
-        lines += ["| set | level | success | fall / stop times (s) | vel. RMSE (m/s) | "
-                  "height RMSE (m) | max sole sink (mm) | limit |",
-                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-        for s in fam[family]["sets"]:
+        sets = fam[family]["sets"]
+        if sets:
+            lines += ["| set | level | success | fall / stop times (s) | vel. RMSE (m/s) | "
+                      "height RMSE (m) | max sole sink (mm) | limit |",
+                      "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for s in sets:
             limit = limit_text(s)
             goal = s["goal"]
             if goal is not None:
@@ -128,12 +173,14 @@ def render_markdown(report: Mapping[str, Any]) -> str:
                     f"{fmt(e['velocity_rmse_mps'], '.3f')} | {fmt(e['height_rmse_m'], '.4f')}"
                     f" | {fmt(sink, '.1f')} | {limit if i == 0 else ''} |")
         lines.append("")
-        for s in fam[family]["sets"]:
+        for s in sets:
             reasons = sorted({r for e in s["levels"] for r in e["reasons"]})
             extra = f" Stops: {'; '.join(reasons[:3])}." if reasons else ""
             lines.append(f"- `{s['name']}`: {s['description']} ({s['seeds']} seed"
                          f"{'s' if s['seeds'] > 1 else ''}, {s['duration_s']:g} s walks)."
                          + extra)
+        if fam[family].get("limits"):
+            lines += _terrain_lines(fam[family]["limits"])
     if "commands" in fam:
         c = fam["commands"]
         lines += ["", "## Commands", "",

@@ -1,5 +1,5 @@
 """A robustness report's figures (``plots/*.png``): push limits, success rates per level,
-command tracking."""
+terrain limits, command tracking."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ __all__ = ["plot_report"]
 
 def plot_report(report: Mapping[str, Any], out_dir: str | Path) -> list[Path]:
     """PNG figures of a report into ``out_dir``: the push limits (polar, one line per phase),
-    success rate against level per family, command tracking errors and settling times."""
+    success rate against level per family, the terrain limits (bars), command tracking errors
+    and settling times."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -49,7 +50,11 @@ def plot_report(report: Mapping[str, Any], out_dir: str | Path) -> list[Path]:
     for family in ("mismatch", "latency", "contact"):
         if family not in fam:
             continue
+        if fam[family].get("limits"):
+            paths.append(_terrain_plot(plt, fam[family]["limits"], out / "terrain_limits.png"))
         sets = fam[family]["sets"]
+        if not sets:
+            continue
         fig, axes = plt.subplots(len(sets), 1, figsize=(6.5, 1.9 * len(sets) + 0.6),
                                  squeeze=False)
         for ax, s in zip(axes[:, 0], sets, strict=True):
@@ -106,3 +111,34 @@ def plot_report(report: Mapping[str, Any], out_dir: str | Path) -> list[Path]:
             plt.close(fig)
             paths.append(path)
     return paths
+
+
+def _terrain_plot(plt: Any, limits: list[Mapping[str, Any]], path: Path) -> Path:
+    """Bars of the terrain limits (one per kind and direction), the first failing sizes and
+    the goals."""
+    fig, ax = plt.subplots(figsize=(6.5, 0.45 * len(limits) + 1.4))
+    y = np.arange(len(limits))[::-1]
+    vals = [t["limit"] if t["tried"] else np.nan for t in limits]
+    colors = ["tab:blue" if t["goal"] is None else "tab:green" if t["goal_met"] else "tab:red"
+              for t in limits]
+    ax.barh(y, vals, color=colors, alpha=0.7,
+            label="limit (walked at every start place; green / red: goal met / missed)")
+    ff = [(yy, t["first_fail"]) for yy, t in zip(y, limits, strict=True)
+          if t["first_fail"] is not None]
+    if ff:
+        ax.plot([f for _, f in ff], [yy for yy, _ in ff], "kx", ls="", label="first failure")
+    gl = [(yy, t["goal"]) for yy, t in zip(y, limits, strict=True) if t["goal"] is not None]
+    if gl:
+        ax.plot([g for _, g in gl], [yy for yy, _ in gl], "|", color="k", ms=14, mew=2, ls="",
+                label="goal")
+    labels = [f"{t['name'].replace('_', ' ')} ({t['unit']})" + (
+        "" if t["complete"] else " *") for t in limits]
+    ax.set_yticks(y, labels, fontsize=8)
+    ax.set_xlabel("size (deg for slopes, cm otherwise); * = unfinished")
+    ax.set_xlim(left=0.0)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title("terrain limits, walked blind")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

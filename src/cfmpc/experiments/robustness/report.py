@@ -11,7 +11,12 @@ from pathlib import Path
 from typing import Any
 
 from cfmpc.config import Config, config_hash, to_dict
-from cfmpc.experiments.robustness.markdown import fmt, limit_text, render_markdown
+from cfmpc.experiments.robustness.markdown import (
+    fmt,
+    limit_text,
+    render_markdown,
+    terrain_limit_text,
+)
 from cfmpc.experiments.robustness.plots import plot_report
 from cfmpc.experiments.robustness.rounds import (
     bisect_limit,
@@ -19,13 +24,17 @@ from cfmpc.experiments.robustness.rounds import (
     plan_round,
     push_histories,
     succeeded,
+    terrain_history,
+    terrain_runs,
 )
+from cfmpc.experiments.robustness.scenarios import terrain_spec
 from cfmpc.experiments.robustness.suites import (
     PUSH_DURATION,
     LevelSet,
     PushSet,
     RobustnessError,
     Suite,
+    TerrainLimit,
 )
 from cfmpc.experiments.sweep.results import latest_rows, row_key
 from cfmpc.sim.log import json_safe
@@ -171,6 +180,41 @@ def _push_report(ps: PushSet, rows: Sequence[Mapping[str, Any]]) -> dict[str, An
     }
 
 
+def _terrain_report(t: TerrainLimit, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """A terrain limit: its bisection, the runs at the first failing size, the goal."""
+    mine = [r for r in rows if (r.get("params") or {}).get("set") == t.name
+            and (r.get("params") or {}).get("family") == t.family]
+    runs = terrain_runs(t, mine)
+    hist = terrain_history(runs, t.seeds)
+    lo, hi = bisect_limit(hist)
+    done = len(hist) == len(runs) and bisect_next(hist, t.start, t.cap, t.resolution) is None
+
+    def at(size: float | None) -> list[dict[str, Any]]:
+        return [_run_entry(r) | {"mean_speed_mps": r.get("mean_speed_mps")} for r in mine
+                if size is not None and float(r["params"]["size"]) == size]
+
+    fails = [e for e in at(hi) if e["status"] != "error" and not e["success"]]
+    held = [e["mean_speed_mps"] for e in at(lo) if e["mean_speed_mps"] is not None]
+    goal_met = None
+    if t.goal is not None and done:
+        goal_met = lo >= t.goal - 1e-9
+    return {
+        "name": t.name, "kind": t.kind, "family": t.family, "unit": t.unit,
+        "direction": "down" if t.sign < 0 else ("amplitude" if t.kind == "rough" else "up"),
+        "seeds": t.seeds, "duration_s": t.duration, "description": t.description,
+        "start": t.start, "cap": t.cap, "resolution": t.resolution,
+        "limit": lo, "first_fail": hi, "complete": done, "capped": hi is None and done,
+        "runs": sum(len(by) for by in runs.values()),
+        "errors": sum(1 for r in mine if r.get("status") == "error"),
+        "tried": [[size, ok] for size, ok in hist],
+        "fall_times_s": sorted(e["stop_time_s"] for e in fails if e["stop_time_s"] is not None),
+        "reasons": sorted({str(e["reason"]) for e in fails}),
+        "min_speed_at_limit_mps": min(held) if held else None,
+        "example_spec": terrain_spec(t, hi if hi is not None else (lo or t.start), 0),
+        "goal": t.goal, "goal_met": goal_met,
+    }
+
+
 def _command_report(suite: Suite, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     by_name = {(r.get("params") or {}).get("command"): r for r in rows
                if (r.get("params") or {}).get("family") == "commands"}
@@ -213,8 +257,9 @@ def build_report(
         families["pushes"] = _push_report(suite.pushes, mine)
     for fam in ("mismatch", "latency", "contact"):
         sets = [_level_set_report(s, mine) for s in suite.levels if s.family == fam]
-        if sets:
-            families[fam] = {"sets": sets}
+        limits = [_terrain_report(t, mine) for t in suite.terrain if t.family == fam]
+        if sets or limits:
+            families[fam] = {"sets": sets} | ({"limits": limits} if limits else {})
     if suite.commands:
         families["commands"] = _command_report(suite, mine)
     errors = [r for r in mine if r.get("status") == "error"]
@@ -293,6 +338,12 @@ def _goals(report: Mapping[str, Any]) -> list[dict[str, Any]]:
         out.append({"goal": f"{fmt(c['step_duration_s'], 'g')} s walks at every command of "
                     "the grid succeed", "met": c["all_succeeded"],
                     "measured": "all completed" if not fails else "fell: " + ", ".join(fails)})
+    for t in (fam.get("contact") or {}).get("limits", []):
+        if t["goal"] is None:
+            continue
+        out.append({"goal": f"{t['name'].replace('_', ' ')} of {t['goal']:g} {t['unit']} walked "
+                    f"blind ({t['duration_s']:g} s, {t['seeds']} start places)",
+                    "met": t["goal_met"], "measured": terrain_limit_text(t)})
     for family, name, text in (
         ("mismatch", "payload", "mass x0.85..x1.25 all succeed"),
         ("latency", "state_delay", "10 ms of state delay succeeds"),

@@ -1,5 +1,5 @@
-"""Running a suite in rounds on the sweep engine: every level and command run, and the push
-bisections, each round planned from the results so far (resumable)."""
+"""Running a suite in rounds on the sweep engine: every level and command run, and the push and
+terrain bisections, each round planned from the results so far (resumable)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from typing import Any, TextIO
 
 from cfmpc.config import Config, config_hash
 from cfmpc.experiments.robustness.scenarios import TaskBuilder, hash_text
-from cfmpc.experiments.robustness.suites import RobustnessError, Suite
+from cfmpc.experiments.robustness.suites import RobustnessError, Suite, TerrainLimit
 from cfmpc.experiments.robustness.walk import scenario_walk
 from cfmpc.experiments.sweep.driver import run_tasks
 from cfmpc.experiments.sweep.results import latest_rows, read_rows, row_key
@@ -23,6 +23,8 @@ __all__ = [
     "bisect_limit",
     "succeeded",
     "push_histories",
+    "terrain_runs",
+    "terrain_history",
     "plan_round",
     "result_rows",
     "run_suite",
@@ -79,26 +81,80 @@ def push_histories(
     return out
 
 
+def terrain_runs(
+    limit: TerrainLimit, rows: Sequence[Mapping[str, Any]]
+) -> dict[float, dict[int, bool]]:
+    """Per size (the limit's unit) the outcome (succeeded) of each run (repeat) of terrain
+    ``limit`` in ``rows`` (no error rows)."""
+    out: dict[float, dict[int, bool]] = {}
+    for r in rows:
+        p = r.get("params") or {}
+        if (p.get("family") != limit.family or p.get("set") != limit.name
+                or r.get("status") == "error"):
+            continue
+        out.setdefault(float(p["size"]), {})[int(r.get("repeat") or 0)] = succeeded(r)
+    return out
+
+
+def terrain_history(
+    runs: Mapping[float, Mapping[int, bool]], seeds: int
+) -> list[tuple[float, bool]]:
+    """(size, every run succeeded) of the sizes whose ``seeds`` runs are all in ``runs``,
+    smallest first."""
+    return sorted((size, all(by[k] for k in range(seeds))) for size, by in runs.items()
+                  if all(k in by for k in range(seeds)))
+
+
+def _current_rows(
+    b: TaskBuilder, rows: Sequence[Mapping[str, Any]], family: str,
+    task_of: Callable[[Mapping[str, Any]], RunTask | None],
+) -> list[Mapping[str, Any]]:
+    """The latest rows of ``family`` on this base config whose run is still defined so
+    (``task_of(params)``: the run the suite would make of them now, None if none)."""
+    mine = []
+    for r in latest_rows(rows):
+        p = r.get("params") or {}
+        if r.get("base_hash") != b.base_hash or p.get("family") != family:
+            continue
+        try:
+            t = task_of(r)
+            same = t is not None and t.key == row_key(r)
+        except (KeyError, TypeError, ValueError, RobustnessError):
+            same = False
+        if same:
+            mine.append(r)
+    return mine
+
+
 def plan_round(suite: Suite, base: Config, rows: Sequence[Mapping[str, Any]]) -> list[RunTask]:
     """Every run the suite needs given the results so far: all level and command runs, and
-    the next impulse of every unfinished push bisection (its runs already in ``rows`` too)."""
+    the next impulse of every unfinished push bisection and the next size of every unfinished
+    terrain bisection (their runs already in ``rows`` too)."""
     b = TaskBuilder(suite, base)
     tasks = b.level_tasks() + b.command_tasks()
+    for limit in suite.terrain:
+        def run_of(r: Mapping[str, Any], limit: TerrainLimit = limit) -> RunTask | None:
+            p, k = r["params"], int(r.get("repeat") or 0)
+            if p.get("set") != limit.name or not 0 <= k < limit.seeds:
+                return None
+            return b.terrain_tasks(limit, float(p["size"]))[k]
+
+        runs = terrain_runs(limit, _current_rows(b, rows, limit.family, run_of))
+        for size in sorted(runs):
+            tasks.extend(b.terrain_tasks(limit, size))
+        hist = terrain_history(runs, limit.seeds)
+        if len(hist) == len(runs):  # no size waits for a run
+            nxt = bisect_next(hist, limit.start, limit.cap, limit.resolution)
+            if nxt is not None:
+                tasks.extend(b.terrain_tasks(limit, nxt))
     ps = suite.pushes
     if ps is not None:
-        mine = []
-        for r in latest_rows(rows):
-            p = r.get("params") or {}
-            if r.get("base_hash") != b.base_hash or p.get("family") != "pushes":
-                continue
-            try:
-                same = b.push_task(float(p["direction_deg"]), str(p["phase"]),
-                                   float(p["impulse_Ns"])).key == row_key(r)
-            except (KeyError, TypeError, ValueError, RobustnessError):
-                same = False
-            if same:  # a row of the current push definition
-                mine.append(r)
-        hist = push_histories(mine)
+        def push_of(r: Mapping[str, Any]) -> RunTask:
+            p = r["params"]
+            return b.push_task(float(p["direction_deg"]), str(p["phase"]),
+                               float(p["impulse_Ns"]))
+
+        hist = push_histories(_current_rows(b, rows, "pushes", push_of))
         for direction in ps.directions:
             for phase in ps.phases:
                 h = sorted(hist.get((float(direction), phase), []))

@@ -18,6 +18,7 @@ from cfmpc.experiments.robustness.suites import (
     PUSH_RECOVERY,
     RobustnessError,
     Suite,
+    TerrainLimit,
 )
 from cfmpc.experiments.sweep.tasks import (
     DEFAULT_INIT_Q_STD,
@@ -31,6 +32,7 @@ from cfmpc.sim.perturb import NOMINAL_NOISE, perturbation_from_mapping
 __all__ = [
     "TERRAIN_START",
     "TERRAIN_START_STEP",
+    "terrain_spec",
     "push_start",
     "rounded",
     "hash_text",
@@ -59,6 +61,22 @@ def _perturbation_of(key: str, level: float, seed: int) -> dict[str, Any]:
     else:
         p[key] = level
     return perturbation_from_mapping(p, f"level set key {key}").to_dict()
+
+
+def terrain_spec(limit: TerrainLimit, size: float, run: int) -> str:
+    """The terrain spec of ``limit`` at ``size`` (its unit, > 0) for its run ``run`` (the
+    start place X0 = TERRAIN_START + TERRAIN_START_STEP run; rough: SEED run)."""
+    x0 = rounded(TERRAIN_START + TERRAIN_START_STEP * run)
+    h = rounded(limit.sign * size)
+    if limit.kind == "slope":
+        return f"slope:{h!r},{x0!r}"
+    if limit.kind == "step":
+        return f"step:{h!r},{x0!r}"
+    if limit.kind == "stairs":
+        return f"stairs:{h!r},{float(limit.run_cm)!r},{int(limit.count)},{x0!r}"
+    if limit.kind == "rough":
+        return f"rough:{rounded(size)!r},{float(limit.wavelength)!r},{int(run)}"
+    raise RobustnessError(f"terrain limit {limit.name}: unknown kind {limit.kind!r}")
 
 
 def push_start(cfg: Config, phase: str, after: float = PUSH_AFTER) -> float:
@@ -160,6 +178,22 @@ class TaskBuilder:
             out.append(self.task(params, scen, seed=self.base.sim.seed, repeat=0,
                                  duration=c.duration, perturbed_init=False,
                                  target=(first[1], first[2], first[3])))
+        return out
+
+    def terrain_tasks(self, limit: TerrainLimit, size: float) -> list[RunTask]:
+        """The runs of terrain ``limit`` at ``size`` (its unit): one per start place."""
+        out = []
+        seed0 = self.base.sim.seed
+        for r in range(limit.seeds):
+            spec = terrain_spec(limit, size, r)
+            params = {"family": limit.family, "set": limit.name, "size": float(size)}
+            pert = perturbation_from_mapping({"seed": seed0 + r, "terrain": [spec]},
+                                             f"terrain limit {limit.name}").to_dict()
+            scen = {"kind": "terrain", "family": limit.family, "set": limit.name,
+                    "terrain_kind": limit.kind, "size": float(size), "spec": spec,
+                    "perturbation": pert}
+            out.append(self.task(params, scen, seed=seed0 + r, repeat=r,
+                                 duration=limit.duration, perturbed_init=limit.seeds > 1))
         return out
 
     def push_task(self, direction: float, phase: str, impulse: float) -> RunTask:

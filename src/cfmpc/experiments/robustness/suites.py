@@ -11,7 +11,10 @@ Families (:data:`FAMILIES`):
   errors (seeded), joint damping, joint friction, torque constant (applied / commanded).
 * ``latency``: state delay, torque delay, measurement noise (multiples of
   :data:`cfmpc.sim.perturb.NOMINAL_NOISE`, seeded).
-* ``contact``: ground friction coefficient, slope, step up / down, soft floor.
+* ``contact``: ground friction coefficient, slope, step up / down, soft floor at fixed
+  levels; and per terrain kind (:class:`TerrainLimit`: slope up / down, step up / down,
+  stairs up / down at a fixed run, rough amplitude) a bisection on its size, as pushes, giving
+  the largest size walked at every start place (:mod:`cfmpc.terrain.spec`).
 * ``commands``: velocity steps and ramps from standing to every command of a grid, and a
   start / stop sequence; per component (vx, vy, wz) the steady tracking error and the settling
   time, measured from the simulated base motion (:func:`cfmpc.sim.metrics.tracking`).
@@ -35,6 +38,8 @@ __all__ = [
     "RobustnessError",
     "LevelSet",
     "PushSet",
+    "TerrainLimit",
+    "TERRAIN_KINDS",
     "CommandRun",
     "Suite",
     "select",
@@ -95,6 +100,49 @@ class PushSet:
     goal: float | None = 10.0
 
 
+#: Terrain kinds a :class:`TerrainLimit` bisects (the size's unit).
+TERRAIN_KINDS = {"slope": "deg", "step": "cm", "stairs": "cm", "rough": "cm"}
+
+
+@dataclasses.dataclass(frozen=True)
+class TerrainLimit:
+    """One terrain kind bisected on its size, as pushes on their impulse: from ``start``
+    doubling while every run succeeds (up to ``cap``), then halving the bracket to
+    ``resolution``; units of :data:`TERRAIN_KINDS` (slope deg, step and stairs rise cm, rough
+    amplitude cm), sizes > 0 with ``sign`` -1 for down.
+
+    Each size runs ``seeds`` walks of ``duration`` (s): run r puts the feature's X0 at
+    :data:`~cfmpc.experiments.robustness.scenarios.TERRAIN_START` +
+    r :data:`~cfmpc.experiments.robustness.scenarios.TERRAIN_START_STEP` (rough: SEED r);
+    a size succeeds when every run does. Stairs: ``count`` risers every ``run_cm``; rough:
+    random heights every ``wavelength`` m. goal: the size the walk must reach, or None.
+    """
+
+    name: str
+    kind: str
+    sign: float
+    start: float
+    cap: float
+    resolution: float
+    seeds: int = 3
+    duration: float = 20.0
+    run_cm: float = 25.0
+    count: int = 6
+    wavelength: float = 0.5
+    goal: float | None = None
+    description: str = ""
+
+    @property
+    def unit(self) -> str:
+        """The size's unit."""
+        return TERRAIN_KINDS[self.kind]
+
+    @property
+    def family(self) -> str:
+        """The family of every terrain limit."""
+        return "contact"
+
+
 @dataclasses.dataclass(frozen=True)
 class CommandRun:
     """A velocity command profile from standing: ``segments`` of (t_start s, vx m/s, vy m/s,
@@ -116,6 +164,7 @@ class Suite:
     pushes: PushSet | None
     levels: tuple[LevelSet, ...]
     commands: tuple[CommandRun, ...]
+    terrain: tuple[TerrainLimit, ...] = ()
 
 
 _STEP_AT = 1.0  # s: commands step (or start their ramp) here, after standing still
@@ -201,8 +250,31 @@ def _full_suite() -> Suite:
     )
     pushes = PushSet(tuple(float(a) for a in range(0, 360, 45)), PHASES)
     return Suite("full", "every family: 8 directions x 5 phases of bisected pushes, 12 level "
-                 "sets over 2-3 seeds, 13 commands walked 60 s, 4 ramps, start/stop",
-                 pushes, levels, commands)
+                 "sets over 2-3 seeds, 7 bisected terrain limits over 3 start places, 13 "
+                 "commands walked 60 s, 4 ramps, start/stop",
+                 pushes, levels, commands, _terrain_limits())
+
+
+def _terrain_limits() -> tuple[TerrainLimit, ...]:
+    where = "from x = 0.30, 0.36 or 0.42 m ahead of the start (one run each)"
+    return (
+        TerrainLimit("slope_up", "slope", 1.0, 1.0, 16.0, 0.5, goal=5.0,
+                     description=f"the ground rises at this angle {where}"),
+        TerrainLimit("slope_down", "slope", -1.0, 1.0, 16.0, 0.5, goal=5.0,
+                     description=f"the ground falls at this angle {where}"),
+        TerrainLimit("step_up", "step", 1.0, 1.0, 16.0, 0.5, goal=3.0,
+                     description=f"the ground is this much higher {where}"),
+        TerrainLimit("step_down", "step", -1.0, 1.0, 16.0, 0.5, goal=3.0,
+                     description=f"the ground is this much lower {where}"),
+        TerrainLimit("stairs_up", "stairs", 1.0, 2.0, 16.0, 1.0,
+                     description=f"6 risers of this height every 25 cm, the first {where}"),
+        TerrainLimit("stairs_down", "stairs", -1.0, 2.0, 16.0, 1.0,
+                     description="6 risers of this height down every 25 cm (the robot starts "
+                     f"on the top landing), the first {where}"),
+        TerrainLimit("rough", "rough", 1.0, 1.0, 8.0, 0.5, goal=1.5,
+                     description="a height field of this amplitude (largest |height|), random "
+                     "heights every 0.5 m, level within 0.35 m of the start; seeds 0, 1, 2"),
+    )
 
 
 def _quick_suite() -> Suite:
@@ -213,8 +285,12 @@ def _quick_suite() -> Suite:
                    for name, lv in picks)
     pushes = PushSet((0.0, 90.0, 180.0, 270.0), ("ds",), start=10.0, cap=20.0, resolution=10.0)
     commands = (_step((0.3, 0.1, 0.3), 8.0),)
+    rough = next(t for t in _terrain_limits() if t.name == "rough")
+    terrain = (dataclasses.replace(rough, start=1.5, cap=1.5, resolution=1.5, seeds=1,
+                                   duration=4.0),)  # one run: the goal's amplitude
     return Suite("quick", "CI-sized: 4 directions of pushes in double support (10 / 20 N s), "
-                 "6 single-level checks, one combined command step", pushes, levels, commands)
+                 "6 single-level checks, one rough-ground walk, one combined command step",
+                 pushes, levels, commands, terrain)
 
 
 #: The named suites.
@@ -229,13 +305,14 @@ def select(
     directions: int | None = None,
     phases: Sequence[str] = (),
 ) -> Suite:
-    """A reduced suite: only ``families`` / ``sets`` (names of level sets, "push",
-    "commands"), at most ``seeds`` seeds per level, ``directions`` evenly spaced push
-    directions, only ``phases``. Unknown names raise RobustnessError."""
+    """A reduced suite: only ``families`` / ``sets`` (names of level sets and terrain limits,
+    "push", "commands"), at most ``seeds`` seeds per level (start places per terrain size),
+    ``directions`` evenly spaced push directions, only ``phases``. Unknown names raise
+    RobustnessError."""
     for f in families:
         if f not in FAMILIES:
             raise RobustnessError(f"--family {f}: unknown family; known: {', '.join(FAMILIES)}")
-    names = [s.name for s in suite.levels]
+    names = [s.name for s in suite.levels] + [t.name for t in suite.terrain]
     for s in sets:
         if s not in names and s not in ("push", "commands"):
             raise RobustnessError(
@@ -265,4 +342,8 @@ def select(
         pushes = dataclasses.replace(pushes, directions=dirs,
                                      phases=tuple(phases) or pushes.phases)
     commands = suite.commands if keep("commands", "commands") else ()
-    return Suite(suite.name, suite.description, pushes, levels, commands)
+    terrain = tuple(
+        dataclasses.replace(t, seeds=min(t.seeds, seeds) if seeds else t.seeds)
+        for t in suite.terrain if keep(t.family, t.name)
+    )
+    return Suite(suite.name, suite.description, pushes, levels, commands, terrain)

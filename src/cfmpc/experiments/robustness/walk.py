@@ -71,11 +71,12 @@ def scenario_walk(
     from cfmpc.robot import load_robot
     from cfmpc.sim.loop import simulate
     from cfmpc.sim.metrics import summarize, tracking, yaw_of_qpos
-    from cfmpc.sim.plant import Plant
+    from cfmpc.sim.plant import plant_for
 
     robot = load_robot(cfg.sim.robot)
     pert = perturbation_from_mapping(scenario.get("perturbation") or {}, "scenario.perturbation")
-    plant = Plant(robot, pert, cfg.sim.timestep)
+    plant = plant_for(robot, cfg, pert)  # a terrain scenario's ground replaces sim.terrain
+    assert plant is not None
     pushes: list[Push] = []
     if scenario.get("push"):
         p = scenario["push"]
