@@ -85,3 +85,47 @@ def test_the_video_draws_the_terrain_and_follows_the_ground(robot, base_cfg, tmp
     assert main(["replay", str(tmp_path / "stairs"), "--video", str(gif), "--size", "96x64",
                  "--fps", "10", "--quiet"]) == 0
     assert gif.stat().st_size > 0 and flat.log.outcome == "completed"
+
+
+def test_the_viewer_shows_the_simulated_terrain_and_looks_above_its_ground(robot, base_cfg):
+    import contextlib
+
+    from cfmpc.viz.render import CAMERAS, aim_camera
+    from cfmpc.viz.viewer import InteractiveViewer
+
+    windows = []
+
+    class Window:
+        def __init__(self, model, data, key_callback) -> None:
+            self.model = model
+            self.user_scn = mujoco.MjvScene(model, maxgeom=1000)
+            self.cam = mujoco.MjvCamera()
+            windows.append(self)
+
+        def lock(self):
+            return contextlib.nullcontext()
+
+        def sync(self) -> None:
+            pass
+
+        def is_running(self) -> bool:
+            return True
+
+        def set_texts(self, texts) -> None:
+            pass
+
+        def close(self) -> None:
+            pass
+
+    cfg = base_cfg.replace_dotted({"sim.duration": 0.05, "sim.terrain": ["stairs:-5,25,3,0.3"]})
+    viewer = InteractiveViewer(robot, cfg, pace=False, launch=Window)
+    assert viewer.terrain == Terrain(cfg.sim.terrain)
+    res = run_walk(cfg, controller_factory=_stand, robot=robot, observers=[viewer], live=viewer)
+    viewer.close()
+    assert res.log.outcome == "completed" and len(windows) == 1
+    assert _terrain_geoms(windows[0].model) == _terrain_geoms(plant_for(robot, cfg).model) != []
+    track = CAMERAS["track"]
+    assert windows[0].cam.lookat[2] == pytest.approx(track.height + viewer.ground)
+    cam = mujoco.MjvCamera()
+    aim_camera(cam, track, (1.0, 2.0), ground=-0.15)  # the look-at point follows the ground
+    np.testing.assert_allclose(cam.lookat, [1.0, 2.0, track.height - 0.15])
