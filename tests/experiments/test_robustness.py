@@ -305,7 +305,7 @@ def test_terrain_limits_are_bisected_over_every_start_place(base, tmp_path):
     assert limits["stairs_up"]["example_spec"].startswith("stairs:5.0,30.0,6,")
     goals = {g["goal"]: g for g in report["goals"]}
     assert goals["slope up of 5 deg walked blind (2 s, 3 start places)"]["met"] is False
-    assert goals["rough of 1.5 cm walked blind (2 s, 1 start places)"]["met"] is True
+    assert goals["rough of 1.5 cm walked blind (2 s, 1 start place)"]["met"] is True
     again = R.run_suite(suite, base, tmp_path, walk_fn=fake_scenario_walk, progress=False,
                         runs_dir=tmp_path / "ledger")
     assert again["executed"] == 0 and again["skipped"] == counts["total"]

@@ -342,7 +342,8 @@ def _goals(report: Mapping[str, Any]) -> list[dict[str, Any]]:
         if t["goal"] is None:
             continue
         out.append({"goal": f"{t['name'].replace('_', ' ')} of {t['goal']:g} {t['unit']} walked "
-                    f"blind ({t['duration_s']:g} s, {t['seeds']} start places)",
+                    f"blind ({t['duration_s']:g} s, {t['seeds']} start place"
+                    f"{'s' if t['seeds'] > 1 else ''})",
                     "met": t["goal_met"], "measured": terrain_limit_text(t)})
     for family, name, text in (
         ("mismatch", "payload", "mass x0.85..x1.25 all succeed"),
