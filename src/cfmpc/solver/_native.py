@@ -16,7 +16,7 @@ from cfmpc.errors import SolverError
 
 __all__ = ["lib_dir", "glue", "tables", "ERRLEN", "FUN_KINDS"]
 
-_GLUE_ABI_VERSION = 9
+_GLUE_ABI_VERSION = 10
 _GLUE_NAME = "libcfmpc_acados.so"
 ERRLEN = 512
 #: Function kinds per model, in the glue's order (FUN_DYN .. FUN_BND).
@@ -30,7 +30,7 @@ _NEEDED = {
                     "qp_warm_start", "first_qp_warm_start", "warm_start_first_qp", "adaptive_lm",
                     "regularize",
                     "globalization", "adaptive_qp_tol", "qp_iter_max", "print_level",
-                    "suppress_stdout", "mask_bounds", "cost_external"),
+                    "suppress_stdout", "mask_bounds", "cost_external", "cost_scaling"),
     "dbl_options": ("lm", "lm_mu0", "lm_mu_min", "lm_lam", "lm_obj_scalar", "reg_eps",
                     "qptol_red", "qptol_safety", "qptol_max", "tol_stat", "tol_eq", "tol_ineq",
                     "tol_comp", "qp_tol_stat", "qp_tol_eq", "qp_tol_ineq", "qp_tol_comp",

@@ -108,6 +108,13 @@ class SolverOptions(Section):
         yref and the diagonal W travel in the stage parameters; a full W is not possible) or
         "nls" (acados' NONLINEAR_LS: acados forms J^T W J densely; any W). The same cost,
         gradient and Hessian either way.
+    cost_scaling: "time_steps": the cost of every stage but the terminal one is multiplied by
+        its time step (``Phase.dt``), as acados' Python interface does by default (its
+        template sets the cost module's "scaling" to the time step of each stage i < N, 1 at
+        the terminal stage); acados v0.2.2 then scales that stage's cost value, gradient,
+        Gauss-Newton Hessian and slack penalties (z, Z) alike. "none": every stage's cost as
+        written (the weights act unscaled). The Levenberg-Marquardt term is scaled by the
+        time steps either way.
     one_sided_margin: acados v0.2.2 cannot take infinite bounds; the glue gives acados a
         finite stand-in for an infinite side, the other side -/+ one_sided_margin
         (+-one_sided_margin when both sides are open): a real, loose bound unless
@@ -158,6 +165,7 @@ class SolverOptions(Section):
     suppress_stdout: bool = True
     one_sided_margin: float = 1e3
     cost_form: Literal["external", "nls"] = "external"
+    cost_scaling: Literal["time_steps", "none"] = "none"
 
     # ------------------------------------------------------------------ checks
     def validate(self) -> None:

@@ -268,6 +268,7 @@ class Solver:
             "mask_bounds": int(o.mask_open_bounds),
             "cost_external": int(o.cost_form == "external"),
             "qp_itref": o.qp_iter_refinement,
+            "cost_scaling": int(o.cost_scaling == "time_steps"),
         }
         vals_d = {
             "lm": o.levenberg_marquardt,

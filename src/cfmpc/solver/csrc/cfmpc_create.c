@@ -487,6 +487,15 @@ static int set_model(cfmpc_solver *s)
 {
     int N = s->N;
     for (int i = 0; i < N; i++) ocp_nlp_in_set(s->config, s->dims, s->in, i, "Ts", &s->Ts[i]);
+    /* cost_scaling: stage i < N's cost times Ts_i, as acados' Python interface does by
+     * default; the terminal stage keeps the cost module's default 1. acados v0.2.2 applies
+     * it (NONLINEAR_LS and EXTERNAL alike) to the cost value, its gradient (slack part
+     * included: z and Z s), the Gauss-Newton / external Hessian and the QP's slack Hessian
+     * Z, so everything the glue reads from acados (the cost of iterate_cost and of the
+     * stats, the residuals, the QP Hessians it projects) is scaled with it. */
+    if (s->iopt[IO_cost_scaling])
+        for (int i = 0; i < N; i++)
+            ocp_nlp_cost_model_set(s->config, s->dims, s->in, i, "scaling", &s->Ts[i]);
     for (int i = 0; i <= N; i++) {
         external_function_param_casadi **f = s->fun + i * FUN_COUNT;
         if (i < N) {

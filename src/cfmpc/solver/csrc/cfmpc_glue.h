@@ -13,7 +13,7 @@
 #include "acados/utils/external_function_generic.h"
 #include "acados_c/ocp_nlp_interface.h"
 
-#define CFMPC_GLUE_ABI_VERSION 9
+#define CFMPC_GLUE_ABI_VERSION 10
 #define CFMPC_ERRLEN 512
 
 /* Integer options (Python: SolverOptions -> iopt). */
@@ -35,7 +35,8 @@
     X(suppress_stdout)                                                                         \
     X(mask_bounds)         /* 1: infinite sides are masked out of the QP; 0: stand-ins only */ \
     X(cost_external)       /* 1: EXTERNAL cost, yref and w in the parameters; 0: NLS */   \
-    X(qp_itref)            /* HPIPM itref_corr_max; -1: the hpipm_mode's own */
+    X(qp_itref)            /* HPIPM itref_corr_max; -1: the hpipm_mode's own */            \
+    X(cost_scaling)        /* 1: stage i < N's cost times its Ts (acados "scaling"); 0: 1 */
 
 /* Floating-point options (Python: SolverOptions -> dopt). */
 #define CFMPC_DBL_OPTIONS(X)                                                                   \
