@@ -29,7 +29,6 @@ import ctypes
 import time
 import weakref
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -39,116 +38,20 @@ from cfmpc.errors import SolverError
 from cfmpc.ocp.data import ProblemData
 from cfmpc.ocp.problem import Problem
 from cfmpc.solver import _native, codegen
+from cfmpc.solver.creation import create_glue_solver
+from cfmpc.solver.iterate import IterateMixin
 from cfmpc.solver.options import SolverOptions
 from cfmpc.solver.program import Call, Check, Copy, TickProgram
+from cfmpc.solver.result import ITER_COLUMNS, STATUS_NAMES, SolveResult, StageArrays, Timing
 
 __all__ = ["Solver", "SolveResult", "StageArrays", "Timing", "STATUS_NAMES", "ITER_COLUMNS"]
-
-STATUS_NAMES = {
-    0: "SUCCESS",
-    1: "NAN_DETECTED",
-    2: "MAXITER",
-    3: "MINSTEP",
-    4: "QP_FAILURE",
-    5: "READY",
-    -3: "BOUNDS_INCONSISTENT",
-    -4: "BND_FUN_FAILED",
-    -6: "INIT_VAR_BYPASSED",
-}
-_HPIPM = {"BALANCE": 0, "SPEED": 1, "ROBUST": 2, "SPEED_ABS": 3}
-#: Columns of SolveResult.iterations (the glue's per-iteration statistics).
-ITER_COLUMNS = ("res_stat", "res_eq", "res_ineq", "res_comp", "qp_status", "qp_iter", "lm",
-                "qp_tol", "qp_warm_start", "reg_lifted")
-
-
-@dataclass(frozen=True)
-class Timing:
-    """Wall times of one solve in seconds.
-
-    acados: acados' time_tot summed over its calls; lin / qp / reg: its linearisation, QP
-    (incl. condensing) and regularisation parts; qp_solver: the HPIPM call alone; glue: C glue
-    time beyond acados' time_tot (stdout redirect, cost evaluation, driving); python: Python
-    time beyond the glue call (flushing changed data, reading the solution); total: the whole
-    ``solve()`` call.
-    """
-
-    total: float
-    acados: float
-    lin: float
-    qp: float
-    qp_solver: float
-    reg: float
-    glue: float
-    python: float
-
-
-class StageArrays(Sequence[np.ndarray]):
-    """The per-stage arrays of a concatenated one: views of it, made on access."""
-
-    __slots__ = ("_flat", "_slices")
-
-    def __init__(self, flat: np.ndarray, slices: Sequence[slice]) -> None:
-        self._flat, self._slices = flat, slices
-
-    def __len__(self) -> int:
-        return len(self._slices)
-
-    def __getitem__(self, i):  # type: ignore[override]
-        if isinstance(i, slice):
-            return [self._flat[sl] for sl in self._slices[i]]
-        return self._flat[self._slices[i]]
-
-    def __repr__(self) -> str:
-        return f"StageArrays({[self._flat[sl] for sl in self._slices]!r})"
-
-
-@dataclass(frozen=True)
-class SolveResult:
-    """Outcome of one solve.
-
-    status: acados status (0 SUCCESS, 1 NAN_DETECTED, 2 MAXITER, 4 QP_FAILURE); status_name;
-    sqp_iter: SQP iterations (QPs solved); qp_iter: HPIPM iterations summed; cost: objective at
-    the returned iterate; residuals: inf-norms {"stat", "eq", "ineq", "comp"} at the last
-    linearisation point; iterations: (rows, len(ITER_COLUMNS)) per-iteration statistics
-    (:data:`ITER_COLUMNS`: residuals, QP status and HPIPM iterations, LM term, QP tolerance,
-    QP warm start used, eigenvalues lifted by the projection); x, u: per-stage arrays (u of
-    size 0 where nu = 0; the terminal stage has no u; a :class:`StageArrays`), views of x_flat,
-    u_flat (all stages concatenated).
-    """
-
-    status: int
-    status_name: str
-    sqp_iter: int
-    qp_iter: int
-    cost: float
-    residuals: dict[str, float]
-    timing: Timing
-    iterations: np.ndarray
-    x: Sequence[np.ndarray]
-    u: Sequence[np.ndarray]
-    x_flat: np.ndarray
-    u_flat: np.ndarray
-
-    @property
-    def success(self) -> bool:
-        """True for SUCCESS and for MAXITER (a budget-limited solve is a normal MPC outcome)."""
-        return self.status in (0, 2)
-
-    @property
-    def converged(self) -> bool:
-        """True when the NLP tolerances were met."""
-        return self.status == 0
-
-
-def _c_double_ptr(arr: np.ndarray) -> Any:
-    return arr.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
 
 def _destroy(lib: Any, handle: int) -> None:
     lib.cfmpc_solver_destroy(ctypes.c_void_p(handle))
 
 
-class Solver:
+class Solver(IterateMixin):
     """acados SQP / SQP_RTI solver of a :class:`~cfmpc.ocp.Problem` (codegen + C glue).
 
     options: :class:`SolverOptions` (validated); cache_dir: compiled-problem cache (default
@@ -227,97 +130,8 @@ class Solver:
 
     # ------------------------------------------------------------------ creation
     def _create(self) -> None:
-        p, o, tab = self.problem, self.options, self._tab
-        stages = p.stages
-        dim_of = {
-            "nx": lambda st: st.nx, "nu": lambda st: st.nu, "np": lambda st: st.np,
-            "ny": lambda st: st.ny, "nbx": lambda st: st.nbx, "nbu": lambda st: st.nbu,
-            "ng": lambda st: st.ng, "nh": lambda st: st.nh, "nsbx": lambda st: st.idxsbx.size,
-            "nsbu": lambda st: st.idxsbu.size, "nsg": lambda st: st.idxsg.size,
-            "nsh": lambda st: st.idxsh.size,
-        }
-        order = sorted(tab["dims"], key=tab["dims"].get)
-        dims = np.array([[dim_of[d](st) for d in order] for st in stages], dtype=np.intc)
-        idx_parts = []
-        for st in stages:
-            idx_parts += [st.idxbx, st.idxbu, st.idxsbu, st.idxsbx, st.idxsg, st.idxsh]
-        idx = np.ascontiguousarray(np.concatenate(idx_parts + [np.zeros(1)]).astype(np.intc))
-        ts = np.array([st.dt for st in stages], dtype=float)
-        model_names = list(self.compiled.fun_names)
-        stage_model = np.array([model_names.index(st.model.name) for st in stages], dtype=np.intc)
-        names = [n.encode() for m in model_names for n in self.compiled.fun_names[m]]
-        c_names = (ctypes.c_char_p * len(names))(*names)
-        driven = o.nlp_solver == "SQP_RTI" or o.driven
-        vals_i = {
-            "nlp_solver": int(o.nlp_solver == "SQP_RTI"),
-            "driven": int(driven),
-            "max_iter": o.max_iter,
-            "hpipm_mode": _HPIPM[o.hpipm_mode],
-            "qp_cond_n": min(o.qp_cond_n, p.N),
-            "qp_warm_start": o.qp_warm_start,
-            "first_qp_warm_start": o.first_qp_warm_start,
-            "warm_start_first_qp": int(o.warm_start_first_qp),
-            "adaptive_lm": int(o.adaptive_lm),
-            "regularize": (0 if o.regularization != "PROJECT" else 2 if o.cfmpc_projection
-                           else 1),
-            "globalization": int(o.globalization == "merit_backtracking"),
-            "adaptive_qp_tol": int(o.qp_tol_strategy == "ADAPTIVE_CURRENT_RES_JOINT"),
-            "qp_iter_max": o.qp_iter_max,
-            "print_level": o.print_level,
-            "suppress_stdout": int(o.suppress_stdout),
-            "mask_bounds": int(o.mask_open_bounds),
-            "cost_external": int(o.cost_form == "external"),
-            "qp_itref": o.qp_iter_refinement,
-            "cost_scaling": int(o.cost_scaling == "time_steps"),
-        }
-        vals_d = {
-            "lm": o.levenberg_marquardt,
-            "lm_mu0": o.adaptive_lm_mu0,
-            "lm_mu_min": o.adaptive_lm_mu_min,
-            "lm_lam": o.adaptive_lm_lam,
-            "lm_obj_scalar": o.adaptive_lm_obj_scalar,
-            "reg_eps": o.reg_epsilon,
-            "qptol_red": o.qp_tol_reduction_factor,
-            "qptol_safety": o.qp_tol_safety_factor,
-            "qptol_max": o.qp_tol_max,
-            "tol_stat": o.tol_stat,
-            "tol_eq": o.tol_eq,
-            "tol_ineq": o.tol_ineq,
-            "tol_comp": o.tol_comp,
-            "qp_tol_stat": o.qp_tol_stat,
-            "qp_tol_eq": o.qp_tol_eq,
-            "qp_tol_ineq": o.qp_tol_ineq,
-            "qp_tol_comp": o.qp_tol_comp,
-            "qp_mu0": o.qp_mu0,
-            "stand_in": o.one_sided_margin,
-            "qp_ws_floor": o.qp_warm_start_floor,
-            "qp_ws_floor_sqp": o.qp_warm_start_floor_sqp,
-        }
-        iopt = np.zeros(len(tab["int_options"]), dtype=np.intc)
-        dopt = np.zeros(len(tab["dbl_options"]))
-        for k, v in vals_i.items():
-            iopt[tab["int_options"][k]] = v
-        for k, v in vals_d.items():
-            dopt[tab["dbl_options"][k]] = v
-        err = ctypes.create_string_buffer(_native.ERRLEN)
-        ip = ctypes.POINTER(ctypes.c_int)
-        handle = self._lib.cfmpc_solver_create(
-            str(self.compiled.path).encode(),
-            p.N,
-            dims.ctypes.data_as(ip),
-            idx.ctypes.data_as(ip),
-            _c_double_ptr(ts),
-            stage_model.ctypes.data_as(ip),
-            len(model_names),
-            c_names,
-            iopt.ctypes.data_as(ip),
-            _c_double_ptr(dopt),
-            err,
-            _native.ERRLEN,
-        )
-        if not handle:
-            raise SolverError(f"problem '{p.name}': {err.value.decode(errors='replace')}")
-        self._handle = handle
+        self._handle = create_glue_solver(self._lib, self._tab, self.problem, self.options,
+                                          self.compiled)
 
     def close(self) -> None:
         """Free the C solver (idempotent)."""
@@ -350,103 +164,7 @@ class Solver:
         self._lib.cfmpc_set_max_iter(self._h(), int(max_iter))
         self._max_iter = int(max_iter)
 
-    # ------------------------------------------------------------------ iterate
-    def _check_traj(
-        self, traj: Sequence[Any] | None, sizes: np.ndarray, what: str
-    ) -> list[np.ndarray] | None:
-        if traj is None:
-            return None
-        n = len(sizes)
-        if len(traj) not in (n, n - 1) or (what == "x" and len(traj) != n):
-            raise SolverError(
-                f"problem '{self.problem.name}': initial guess '{what}' needs "
-                f"{n if what == 'x' else f'{n} or {n - 1}'} stages, got {len(traj)}"
-            )
-        out = []
-        for i, size in enumerate(sizes[: len(traj)]):
-            arr = np.asarray(traj[i], dtype=float).reshape(-1)
-            if arr.size != size or not np.isfinite(arr).all():
-                raise SolverError(
-                    f"problem '{self.problem.name}': initial guess '{what}' at "
-                    f"stage {i} needs {size} finite values, got {arr.size}"
-                )
-            out.append(arr)
-        while len(out) < n:
-            out.append(np.zeros(int(sizes[len(out)])))
-        return out
-
-    def set_initial_guess(
-        self, x: Sequence[Any] | None = None, u: Sequence[Any] | None = None
-    ) -> None:
-        """Set the iterate (per-stage lists) now; with ``warm_start=False`` it is also the start
-        of every solve. Omitted: x0 on the stages whose model has x0's layout, zeros else."""
-        gx = self._check_traj(x, self._nx, "x")
-        gu = self._check_traj(u, self._nu, "u")
-        self._guess_x, self._guess_u = gx, gu
-        if self.data.x0_set or gx is not None:
-            self._apply_guess()
-            self._needs_guess = False
-
-    def _default_guess_x(self) -> list[np.ndarray]:
-        x0 = self.data.x0
-        lay0 = self.problem.stages[0].model.x_layout
-        return [
-            x0.copy() if st.model.x_layout == lay0 else np.zeros(st.nx)
-            for st in self.problem.stages
-        ]
-
-    def _apply_guess(self) -> None:
-        gx = self._guess_x if self._guess_x is not None else self._default_guess_x()
-        gu = self._guess_u if self._guess_u is not None else [np.zeros(n) for n in self._nu]
-        self._send("x", np.concatenate(gx))
-        self._send("u", np.concatenate(gu) if gu else np.zeros(0))
-
-    def warm_start(self, x: Sequence[Any], u: Sequence[Any] | None = None) -> None:
-        """Set the iterate for the next solve (alias of set_initial_guess for one solve)."""
-        gx = self._check_traj(x, self._nx, "x")
-        gu = self._check_traj(u, self._nu, "u") if u is not None else None
-        self._send("x", np.concatenate(gx))
-        if gu is not None:
-            self._send("u", np.concatenate(gu))
-
-    def set_iterate(self, x: np.ndarray, u: np.ndarray | None = None) -> None:
-        """Set the iterate from concatenated arrays (the per-tick fast path of
-        :meth:`warm_start`): x of all stages, u of all stages or None (keep the solver's)."""
-        for name, a in (("x", x), ("u", u)):
-            if a is None:
-                continue
-            a = np.asarray(a, dtype=float)
-            buf = self._next[name]
-            if a.size != buf.size or not np.isfinite(a).all():
-                raise SolverError(f"problem '{self.problem.name}': iterate {name} needs "
-                                  f"{buf.size} finite values, got {a.size}")
-            np.copyto(buf, a.reshape(-1))
-            self._pending[name] = buf
-        self._needs_guess = False
-
-    def iterate_buffer(self, field: str) -> np.ndarray:
-        """The array :meth:`set_iterate` copies ``field`` ("x" or "u", all stages
-        concatenated) into: a producer may write the next iterate there in place, then call
-        :meth:`use_iterate_buffers` (never rebind or resize it)."""
-        if field not in self._next:
-            raise SolverError(f"problem '{self.problem.name}': no iterate buffer {field!r} "
-                              "(x or u)")
-        return self._next[field]
-
-    def use_iterate_buffers(self, x: bool = True, u: bool = True) -> None:
-        """Take what was written into :meth:`iterate_buffer` ("x" and / or "u") as the
-        iterate, as :meth:`set_iterate` does with its arguments; non-finite values raise."""
-        for name, use in (("x", x), ("u", u)):
-            if not use:
-                continue
-            buf = self._next[name]
-            if not np.isfinite(buf).all():
-                self._pending.pop(name, None)  # the buffer no longer holds a valid iterate
-                raise SolverError(f"problem '{self.problem.name}': iterate {name} needs "
-                                  f"{buf.size} finite values (iterate buffer)")
-            self._pending[name] = buf
-        self._needs_guess = False
-
+    # ------------------------------------------------------------------ solve
     def qp_hessian(self, stage: int) -> np.ndarray:
         """Stage ``stage``'s QP Hessian block ((nu + nx) square, [u; x] order) as the last QP
         saw it: Gauss-Newton, plus the Levenberg-Marquardt term, regularized."""
@@ -456,37 +174,6 @@ class Solver:
             raise SolverError(f"problem '{self.problem.name}': no stage {stage}")
         return out
 
-    def reset_duals(self) -> None:
-        """Zero the multipliers, the QP slacks and the soft constraints' slack values (sl,
-        su), and reset the QP memory: the next solve from a given iterate is a new solver's."""
-        self._lib.cfmpc_reset_duals(self._h())
-
-    @property
-    def last_u(self) -> np.ndarray:
-        """All stages' inputs of the last solve, concatenated (a view; read-only use)."""
-        return self._u_buf
-
-    def shift(self) -> None:
-        """Shift the current iterate one stage forward for the next MPC tick (module doc)."""
-        self._send_pending()
-        h = self._h()
-        self._lib.cfmpc_get(h, self._F["x"], self._x_buf.ctypes.data, self._x_buf.size)
-        self._lib.cfmpc_get(h, self._F["u"], self._u_buf.ctypes.data, self._u_buf.size)
-        xs = np.split(self._x_buf.copy(), self._x_split)
-        us = np.split(self._u_buf.copy(), self._u_split)
-        stages = self.problem.stages
-        for i in range(len(stages) - 1):
-            a, b = stages[i].model, stages[i + 1].model
-            if stages[i].terminal:
-                continue
-            if a is b or a.x_layout == b.x_layout:
-                xs[i] = xs[i + 1]
-            if (a is b or a.u_layout == b.u_layout) and stages[i].nu:
-                us[i] = us[i + 1]
-        self._send("x", np.concatenate(xs))
-        self._send("u", np.concatenate(us))
-
-    # ------------------------------------------------------------------ solve
     def _send(self, field: str, arr: np.ndarray) -> None:
         self._pending.pop(field, None)  # sent now: a pending value of the field is stale
         self._send_many([field], [arr])
