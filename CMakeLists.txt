@@ -23,9 +23,12 @@ target_include_directories(cfmpc_acados PRIVATE
   "${ACADOS_INSTALL_DIR}/include/blasfeo/include"
   "${ACADOS_INSTALL_DIR}/include/hpipm/include")
 target_compile_options(cfmpc_acados PRIVATE -O2 -Wall -Wextra -Wno-unused-parameter)
-# The PSD projection is compute-bound: -O3 and AVX2/FMA (the ISA BLASFEO is built for here,
-# not -march=native) roughly halve its time; -fopenmp-simd only honours its reduction pragmas.
-set_source_files_properties("${CMAKE_SOURCE_DIR}/src/cfmpc/solver/csrc/cfmpc_project.c"
+# The PSD projection (cfmpc_project.c and its parts cfmpc_project_*.c) is compute-bound: -O3
+# and AVX2/FMA (the ISA BLASFEO is built for here, not -march=native) roughly halve its time;
+# -fopenmp-simd only honours its reduction pragmas.
+file(GLOB CFMPC_PROJECT_SOURCES CONFIGURE_DEPENDS
+  "${CMAKE_SOURCE_DIR}/src/cfmpc/solver/csrc/cfmpc_project*.c")
+set_source_files_properties(${CFMPC_PROJECT_SOURCES}
   PROPERTIES COMPILE_OPTIONS "-O3;-march=haswell;-mtune=generic;-fopenmp-simd"
              COMPILE_DEFINITIONS "CFMPC_OMP_SIMD")
 # The inf norm that stands in for BLASFEO's (cfmpc_vecnrm.c) uses AVX2, like BLASFEO's build.
