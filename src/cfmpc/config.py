@@ -105,8 +105,9 @@ class ControllerConfig(Section):
     rate_hz: float = 100.0
     """Control rate (Hz); one MPC solve per tick."""
     realtime: bool = False
-    """False: simulation pauses while solving; True: simulated time advances by the measured
-    solve time and the new torque arrives that late."""
+    """False: simulation pauses while solving; True: simulated time advances by the solve time
+    (``solve_time_model``) and the new torque arrives that late; a solve longer than the
+    period delays the next tick to its end."""
     fallback: Literal["previous_plan", "hold", "damping", "abort"] = "previous_plan"
     """On a failed solve: play the previous plan's next input, hold the last torque, apply joint
     damping, or abort the run."""
@@ -142,6 +143,11 @@ class ControllerConfig(Section):
     flat floor (ours)."""
     delay_ema: float = 0.2
     """Realtime mode: weight of the newest step time in the running delay estimate (ours)."""
+    solve_time_model: Literal["measured", "paper"] = "measured"
+    """A tick's solve time: "measured" (its wall time) or "paper" (modelled on the paper's
+    computer from the horizon's size and the tick's SQP iterations,
+    :mod:`cfmpc.controller.solve_time`; deterministic). It is the reported ``solve_s`` and,
+    with ``realtime``, the delay of the torque and of the next tick (ours)."""
 
     def validate(self) -> None:
         """Check a positive rate and failure count, non-negative tuning values."""

@@ -63,7 +63,8 @@ def add_walk(sub: argparse._SubParsersAction) -> None:
         "--realtime",
         action="store_true",
         default=None,
-        help="simulated time advances by the measured solve time [controller.realtime]",
+        help="simulated time advances by the solve time (measured, or modelled: "
+        "controller.solve_time_model) [controller.realtime]",
     )
     p.add_argument("--seed", type=int, help="initial-perturbation seed [sim.seed]")
     add_config_flags(p, "override any config key (dotted, e.g. solver.max_iter=2; TOML "

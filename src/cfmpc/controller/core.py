@@ -36,6 +36,7 @@ from cfmpc.config import Config
 from cfmpc.controller.guess import rechart_function
 from cfmpc.controller.params import Linearization
 from cfmpc.controller.references import References
+from cfmpc.controller.solve_time import paper_iteration_s
 from cfmpc.controller.writer import TermWriter
 from cfmpc.errors import SolverError
 from cfmpc.interfaces import TickResult
@@ -71,6 +72,11 @@ class Controller:
     Realtime mode (``controller.realtime``): the torque of a tick acts only once its solve is
     done, so the tick solves from the state predicted for that moment (t + the running mean of
     the step time; :meth:`_predict`) instead of the measured one.
+
+    Solve time (``controller.solve_time_model``): the step's wall time, or with "paper" the
+    time modelled on the paper's computer (:mod:`cfmpc.controller.solve_time`: the tick's SQP
+    iterations times the modelled time of one on this horizon). It is the result's
+    ``solve_s`` and the step time of the delay estimate.
     """
 
     def __init__(self, robot: Robot, cfg: Config, *, cache_dir: str | None = None,
@@ -146,6 +152,9 @@ class Controller:
         self._plan_u = np.zeros(self.solver.iterate_buffer("u").size)
         self._plan_q = np.zeros(robot.nq)
         self._program = self._build_program() if cfg.controller.tick_program else None
+        # controller.solve_time_model = "paper": the modelled time of one SQP iteration (s)
+        self._iteration_s = (paper_iteration_s((st.nx, st.nu) for st in self.problem.stages)
+                             if cfg.controller.solve_time_model == "paper" else None)
         self._closed = False
         self.reset(0.0, robot.q_stand, np.zeros(nv))
 
@@ -387,8 +396,12 @@ class Controller:
         tau = np.minimum(np.maximum(tau, self.robot.tau_min), self.robot.tau_max)
         self._last_tau = tau
         t_end = time.perf_counter()
+        solve_s = t_end - t_start
+        if self._iteration_s is not None:  # the modelled solve time
+            iters = int(res.sqp_iter) if res is not None else 0
+            solve_s = (iters or self.cfg.solver.max_iter) * self._iteration_s
         if self.cfg.controller.realtime:
-            self._update_delay(t_end - t_start)
+            self._update_delay(solve_s)
         timing = ({key: getattr(res.timing, k) for key, k in _TIMING_KEYS}
                   if res is not None else {})
         steps_s = lin_s = 0.0
@@ -407,7 +420,7 @@ class Controller:
         return TickResult(
             tau=tau, ok=ok, status=int(res.status) if res is not None else -1,
             sqp_iter=int(res.sqp_iter) if res is not None else 0,
-            cost=float(res.cost) if res is not None else math.nan, solve_s=t_end - t_start,
+            cost=float(res.cost) if res is not None else math.nan, solve_s=solve_s,
             timing=timing, fallback=fallback, predicted=predicted,
             contact_plan=contact[0] > 0.5, stats={"qp_iter": qp_iter},
         )

@@ -8,12 +8,16 @@ Timing (dt = ``sim.timestep``, k = period / dt physics steps per control period,
   actuator's ``ctrlrange`` (clipped ticks are counted and logged).
 * ``controller.realtime = false`` (default): the simulation is paused while the controller
   runs; the new torque acts from t_i and is held for k steps; t_{i+1} = t_i + k dt.
-* ``controller.realtime = true``: the step's wall time s, measured with the loop's ``clock``,
-  becomes a delay of d = ceil(s / dt) physics steps. The previous tick's torque keeps acting
-  for d steps (before the first torque arrives: ``initial_tau``, default zero), the new torque
-  acts from t_i + d dt. If d < k the new torque is held to t_{i+1} = t_i + k dt; otherwise the
-  next tick starts when the solve ends, t_{i+1} = t_i + d dt (the state the next tick reads is
-  the one at the moment the solve finished). ``TickResult.solve_s`` is logged, not used.
+* ``controller.realtime = true``: the step's solve time s becomes a delay of d = ceil(s / dt)
+  physics steps. The previous tick's torque keeps acting for d steps (before the first torque
+  arrives: ``initial_tau``, default zero), the new torque acts from t_i + d dt. If d < k the
+  new torque is held to t_{i+1} = t_i + k dt; otherwise the next tick starts when the solve
+  ends, t_{i+1} = t_i + d dt (the state the next tick reads is the one at the moment the solve
+  finished): a slow solve both delays the torque and stretches the control period. s is the
+  step's wall time measured with the loop's ``clock`` (``controller.solve_time_model =
+  "measured"``; ``TickResult.solve_s`` is then logged, not used) or the controller's modelled
+  ``TickResult.solve_s`` (any other model, e.g. "paper": the run no longer depends on the
+  machine).
 * The run ends at ``sim.duration`` (the last hold is cut there), at a fall, or on an error.
 
 Checks at every tick start (:mod:`cfmpc.sim.checks`): an unstable or non-finite state, an
@@ -188,6 +192,7 @@ class Simulation:
         self.steps_per_tick = round(cfg.controller.period / self.dt)
         self.total_steps = math.ceil(cfg.sim.duration / self.dt - _EPS)
         self.realtime = bool(cfg.controller.realtime)
+        self.measured = cfg.controller.solve_time_model == "measured"
         self.target_height = target_base_height(robot, cfg)
 
         bj = np.asarray(robot.B[6:, :], dtype=float)  # joint torques = bj @ ctrl
@@ -291,6 +296,16 @@ class Simulation:
             t = self.physics.step * self.dt
             raise _Stop("error", f"controller returned non-finite tau at t = {t:.3f} s")
         return tau
+
+    def _modelled_solve(self, res: Any, t: float) -> float:
+        """The controller's modelled solve time (s) of the tick at t (s): its finite,
+        non-negative ``solve_s``."""
+        s = float(getattr(res, "solve_s", math.nan))
+        if not (math.isfinite(s) and s >= 0.0):
+            model = self.cfg.controller.solve_time_model
+            raise _Stop("error", f"controller reported solve_s = {s!r} at t = {t:.3f} s; "
+                        f"controller.solve_time_model = {model!r} needs a finite time >= 0")
+        return s
 
     def _meta(self, command_line: Sequence[str] | None) -> dict[str, Any]:
         r, cfg = self.robot, self.cfg
@@ -406,7 +421,8 @@ class Simulation:
                 clipped = bool(np.any(ctrl_new != raw))
                 clipped_ticks += clipped
                 if self.realtime:
-                    delay = max(0, math.ceil(step_s / dt - _EPS))
+                    solve_s = step_s if self.measured else self._modelled_solve(res, t)
+                    delay = max(0, math.ceil(solve_s / dt - _EPS))
                     ph.advance(min(delay, n_total - ph.step), ctrl_now)
                     t_apply = ph.step * dt
                     ctrl_now = ctrl_new
