@@ -187,6 +187,8 @@ def _add_terms(m: StageModel, build: Build, costs: tuple[CostDefinition, ...],
         if (spec.inputs and not inputs) or (spec.enabled and not spec.enabled(cfg.constraints)):
             continue
         slack = spec.slack(cfg.constraints) if spec.slack else None
+        if cfg.constraints.is_hard(prefix.removeprefix("cost."), spec.name):  # "wb" / "srb"
+            slack = None
         lo, up = spec.bounds(build)
         m.add_constraint(spec.name, spec.expr(build), lo, up,
                          SlackSpec(*slack) if slack else None)

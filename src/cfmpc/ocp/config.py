@@ -8,10 +8,26 @@ from collections.abc import Mapping
 from typing import Any, ClassVar, Literal
 
 from cfmpc.configlib import Section, nonnegative, positive, require
-from cfmpc.ocp.terms import JOINTS, SRB_COSTS, WB_COSTS, term_table
+from cfmpc.ocp.terms import (
+    JOINTS,
+    SRB_CONSTRAINTS,
+    SRB_COSTS,
+    WB_CONSTRAINTS,
+    WB_COSTS,
+    term_table,
+)
 
 __all__ = ["CostWeights", "WBCost", "SRBCost", "CostConfig", "ReachBox", "Slack",
-           "ConstraintsConfig"]
+           "ConstraintsConfig", "SOFT_CONSTRAINTS"]
+
+#: The constraints a slack group softens, named ``<phase>.<constraint>`` (phase "wb": the WB
+#: and transition nodes; "srb": the SRB and terminal nodes), the names ``constraints.hard``
+#: takes.
+SOFT_CONSTRAINTS: tuple[str, ...] = tuple(
+    f"{phase}.{spec.name}"
+    for phase, specs in (("wb", WB_CONSTRAINTS), ("srb", SRB_CONSTRAINTS))
+    for spec in specs if spec.slack is not None
+)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -188,9 +204,23 @@ class ConstraintsConfig(Section):
         default_factory=lambda: Slack(soft=True, l1=1e3, l2=1e4)
     )
     """Softening of the SRB reachability box, eq. (9)."""
+    hard: tuple[str, ...] = ()
+    """Soft constraints made hard one by one (no slack, whatever their group's ``soft``),
+    named ``<phase>.<constraint>``: wb.no_slip, wb.foot_height, wb.foot_flat,
+    wb.joint_position, wb.joint_velocity, srb.no_slip, srb.foot_height, srb.reach
+    (:data:`SOFT_CONSTRAINTS`)."""
+
+    def is_hard(self, phase: str, name: str) -> bool:
+        """Whether constraint ``name`` of phase ``phase`` ("wb" or "srb") is in ``hard``."""
+        return f"{phase}.{name}" in self.hard
 
     def validate(self) -> None:
-        """Check ranges and that the lateral bounds keep the left foot left of the right foot."""
+        """Check ranges, that the lateral bounds keep the left foot left of the right foot,
+        and that ``hard`` names soft constraints, each once."""
+        for name in self.hard:
+            require(name in SOFT_CONSTRAINTS, "hard",
+                    f"{name!r} is not a soft constraint (one of {', '.join(SOFT_CONSTRAINTS)})")
+        require(len(set(self.hard)) == len(self.hard), "hard", "a constraint is named twice")
         positive(self.mu, "mu")
         require(
             0.0 < self.cop_margin <= 1.0, "cop_margin", f"must be in (0, 1], got {self.cop_margin}"
