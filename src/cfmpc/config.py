@@ -142,7 +142,8 @@ class ControllerConfig(Section):
     """Sole height (m) below which a foot rests on the floor; above it, its support is the
     flat floor (ours)."""
     delay_ema: float = 0.2
-    """Realtime mode: weight of the newest step time in the running delay estimate (ours)."""
+    """Realtime mode: weight of the newest step time in the running delay estimate (ours);
+    0 = no delay compensation (every tick solves from the measured state)."""
     solve_time_model: Literal["measured", "paper"] = "measured"
     """A tick's solve time: "measured" (its wall time) or "paper" (modelled on the paper's
     computer from the horizon's size and the tick's SQP iterations,
@@ -155,8 +156,8 @@ class ControllerConfig(Section):
         for name in ("velocity_integral_gain", "velocity_offset_max", "velocity_offset_fraction",
                      "approach_time", "support_depth_max", "support_tilt_max", "touch_height"):
             nonnegative(getattr(self, name), name)
-        require(0.0 < self.delay_ema <= 1.0, "delay_ema",
-                f"must be in (0, 1], got {self.delay_ema}")
+        require(0.0 <= self.delay_ema <= 1.0, "delay_ema",
+                f"must be in [0, 1], got {self.delay_ema}")
         require(
             self.max_consecutive_failures >= 1,
             "max_consecutive_failures",

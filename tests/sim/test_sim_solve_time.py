@@ -171,3 +171,21 @@ def test_paused_runs_do_not_depend_on_the_model(robot, base_cfg):
     per_iter = paper_iteration_s(paper_reference_nodes(5))
     np.testing.assert_allclose(logs["paper"].solve_s, logs["paper"].sqp_iter * per_iter)
     assert not np.allclose(logs["measured"].solve_s, logs["paper"].solve_s)
+
+
+def test_no_delay_compensation_plans_from_the_measured_state(robot, base_cfg,
+                                                           paper_controller):
+    """controller.delay_ema = 0: a realtime controller solves from the measured state, tick
+    for tick as a paused one; with the default weight it plans from a predicted state."""
+    states = [(robot.q_stand.copy(), np.full(robot.nv, 0.01 * k)) for k in range(4)]
+    off = Controller(robot, _paper(base_cfg, 0.2, controller__delay_ema=0.0))
+    paused = Controller(robot, short(base_cfg, 0.2))
+    paper_controller.reset(0.0, robot.q_stand, np.zeros(robot.nv))
+    for k, (q, v) in enumerate(states):
+        a, b, c = (ctl.step(0.01 * k, q, v) for ctl in (off, paused, paper_controller))
+        assert a.ok and b.ok and c.ok
+        np.testing.assert_array_equal(a.tau, b.tau)
+        if k:  # the first tick has no plan to predict with
+            assert not np.array_equal(c.tau, b.tau)
+    with pytest.raises(ConfigError, match="controller.delay_ema"):
+        base_cfg.replace_dotted({"controller.delay_ema": -0.1})

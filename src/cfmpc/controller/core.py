@@ -241,8 +241,11 @@ class Controller:
     def _update_delay(self, step_s: float) -> None:
         """Realtime mode: the expected delay of the next torque, the running mean of the step
         time (EMA, weight controller.delay_ema) rounded up to the simulation step and capped at two
-        control periods (the loop applies a torque after ceil(step / timestep) steps)."""
+        control periods (the loop applies a torque after ceil(step / timestep) steps); none
+        with controller.delay_ema = 0 (no delay compensation)."""
         a = self.cfg.controller.delay_ema
+        if a == 0.0:
+            return
         ema = step_s if self._step_ema is None else (1.0 - a) * self._step_ema + a * step_s
         self._step_ema = ema
         ts = self.cfg.sim.timestep
