@@ -106,8 +106,9 @@ class ControllerConfig(Section):
     rate_hz: float = 100.0
     """Control rate (Hz); one MPC solve per tick."""
     realtime: bool = False
-    """False: simulation pauses while solving; True: simulated time advances by the measured
-    solve time and the new torque arrives that late."""
+    """False: simulation pauses while solving; True: simulated time advances by the solve time
+    (``solve_time_model``) and the new torque arrives that late; a solve longer than the
+    period delays the next tick to its end."""
     fallback: Literal["previous_plan", "hold", "damping", "abort"] = "previous_plan"
     """On a failed solve: play the previous plan's next input, hold the last torque, apply joint
     damping, or abort the run."""
@@ -142,7 +143,13 @@ class ControllerConfig(Section):
     """Sole height (m) below which a foot rests on the floor; above it, its support is the
     flat floor (ours)."""
     delay_ema: float = 0.2
-    """Realtime mode: weight of the newest step time in the running delay estimate (ours)."""
+    """Realtime mode: weight of the newest step time in the running delay estimate (ours);
+    0 = no delay compensation (every tick solves from the measured state)."""
+    solve_time_model: Literal["measured", "paper"] = "measured"
+    """A tick's solve time: "measured" (its wall time) or "paper" (modelled on the paper's
+    computer from the horizon's size and the tick's SQP iterations,
+    :mod:`cfmpc.controller.solve_time`; deterministic). It is the reported ``solve_s`` and,
+    with ``realtime``, the delay of the torque and of the next tick (ours)."""
     contact_events: bool = False
     """With foot force readings (Controller.step's ``contact``): the contact schedule follows the
     measured touchdowns (cfmpc.gait.clock) and the ground is estimated from the footholds
@@ -201,8 +208,8 @@ class ControllerConfig(Section):
                 f"must be >= 1, got {self.terrain_footholds}")
         require(0.0 < self.terrain_filter <= 1.0, "terrain_filter",
                 f"must be in (0, 1], got {self.terrain_filter}")
-        require(0.0 < self.delay_ema <= 1.0, "delay_ema",
-                f"must be in (0, 1], got {self.delay_ema}")
+        require(0.0 <= self.delay_ema <= 1.0, "delay_ema",
+                f"must be in [0, 1], got {self.delay_ema}")
         require(
             self.max_consecutive_failures >= 1,
             "max_consecutive_failures",

@@ -38,6 +38,7 @@ from cfmpc.controller.guess import rechart_function
 from cfmpc.controller.params import Linearization
 from cfmpc.controller.references import References
 from cfmpc.controller.terrain import TerrainEstimate
+from cfmpc.controller.solve_time import paper_iteration_s
 from cfmpc.controller.writer import TermWriter
 from cfmpc.errors import SolverError
 from cfmpc.gait.clock import EVENT_EARLY, EVENT_LATE, EVENT_ON_TIME, GaitClock
@@ -74,6 +75,11 @@ class Controller:
     Realtime mode (``controller.realtime``): the torque of a tick acts only once its solve is
     done, so the tick solves from the state predicted for that moment (t + the running mean of
     the step time; :meth:`_predict`) instead of the measured one.
+
+    Solve time (``controller.solve_time_model``): the step's wall time, or with "paper" the
+    time modelled on the paper's computer (:mod:`cfmpc.controller.solve_time`: the tick's SQP
+    iterations times the modelled time of one on this horizon). It is the result's
+    ``solve_s`` and the step time of the delay estimate.
     """
 
     def __init__(self, robot: Robot, cfg: Config, *, cache_dir: str | None = None,
@@ -164,6 +170,9 @@ class Controller:
         self._plan_u = np.zeros(self.solver.iterate_buffer("u").size)
         self._plan_q = np.zeros(robot.nq)
         self._program = self._build_program() if cfg.controller.tick_program else None
+        # controller.solve_time_model = "paper": the modelled time of one SQP iteration (s)
+        self._iteration_s = (paper_iteration_s((st.nx, st.nu) for st in self.problem.stages)
+                             if cfg.controller.solve_time_model == "paper" else None)
         self._closed = False
         self.reset(0.0, robot.q_stand, np.zeros(nv))
 
@@ -250,8 +259,11 @@ class Controller:
     def _update_delay(self, step_s: float) -> None:
         """Realtime mode: the expected delay of the next torque, the running mean of the step
         time (EMA, weight controller.delay_ema) rounded up to the simulation step and capped at two
-        control periods (the loop applies a torque after ceil(step / timestep) steps)."""
+        control periods (the loop applies a torque after ceil(step / timestep) steps); none
+        with controller.delay_ema = 0 (no delay compensation)."""
         a = self.cfg.controller.delay_ema
+        if a == 0.0:
+            return
         ema = step_s if self._step_ema is None else (1.0 - a) * self._step_ema + a * step_s
         self._step_ema = ema
         ts = self.cfg.sim.timestep
@@ -483,8 +495,12 @@ class Controller:
         tau = np.minimum(np.maximum(tau, self.robot.tau_min), self.robot.tau_max)
         self._last_tau = tau
         t_end = time.perf_counter()
+        solve_s = t_end - t_start
+        if self._iteration_s is not None:  # the modelled solve time
+            iters = int(res.sqp_iter) if res is not None else 0
+            solve_s = (iters or self.cfg.solver.max_iter) * self._iteration_s
         if self.cfg.controller.realtime:
-            self._update_delay(t_end - t_start)
+            self._update_delay(solve_s)
         timing = ({key: getattr(res.timing, k) for key, k in _TIMING_KEYS}
                   if res is not None else {})
         steps_s = lin_s = 0.0
@@ -503,7 +519,7 @@ class Controller:
         return TickResult(
             tau=tau, ok=ok, status=int(res.status) if res is not None else -1,
             sqp_iter=int(res.sqp_iter) if res is not None else 0,
-            cost=float(res.cost) if res is not None else math.nan, solve_s=t_end - t_start,
+            cost=float(res.cost) if res is not None else math.nan, solve_s=solve_s,
             timing=timing, fallback=fallback, predicted=predicted,
             contact_plan=contact[0] > 0.5, stats={"qp_iter": qp_iter, **self._event_stats()},
         )
