@@ -33,17 +33,15 @@ import time
 import numpy as np
 
 from cfmpc.config import Config
-from cfmpc.controller.contact import ContactDetector
+from cfmpc.controller.events import ContactEvents
 from cfmpc.controller.guess import rechart_function
 from cfmpc.controller.params import Linearization
 from cfmpc.controller.references import References
-from cfmpc.controller.terrain import TerrainEstimate
 from cfmpc.controller.writer import TermWriter
 from cfmpc.errors import SolverError
-from cfmpc.gait.clock import EVENT_EARLY, EVENT_LATE, EVENT_ON_TIME, GaitClock
 from cfmpc.interfaces import ContactReading, TickResult
 from cfmpc.kinematics import SymbolicKinematics
-from cfmpc.lie import heading_xy, integrate, matrix_yaw, quat_matrix
+from cfmpc.lie import heading_xy, integrate
 from cfmpc.ocp.cascade import build_models, build_problem
 from cfmpc.robot import SIDES, Robot
 from cfmpc.solver import Solver
@@ -102,21 +100,7 @@ class Controller:
         self.rate_hz = cfg.controller.rate_hz
         self.n_wb, self.n_srb = self.models.n_wb, self.models.n_srb
         self._sole_body = self.kin.function(["sole_position_body"], name="sole_body")
-        self._sole_world = self.kin.function(["sole_position", "foot_velocity"],
-                                             name="sole_world")
-        ctl = cfg.controller
-        self.clock = GaitClock(self.references.sampler.schedule,
-                               min_swing_phase=ctl.min_swing_phase,
-                               tolerance=ctl.touchdown_tolerance,
-                               max_delay=ctl.max_touchdown_delay)
-        self.detector = ContactDetector(
-            robot.mass * float(np.linalg.norm(robot.gravity)),
-            touchdown_force=ctl.touchdown_force, liftoff_force=ctl.liftoff_force,
-            touchdown_height=ctl.touchdown_height, touchdown_speed=ctl.touchdown_speed)
-        self.terrain = TerrainEstimate(
-            footholds=ctl.terrain_footholds, filter=ctl.terrain_filter,
-            tilt_max=ctl.terrain_tilt_max, tilt_min=ctl.terrain_tilt_min,
-            depth=ctl.support_depth_max, rest=ctl.touch_height)
+        self.events = ContactEvents(robot, cfg, self.references, self.kin)
         nv = robot.nv
         # where each stage's base position / rotation and joint coordinates sit in the
         # concatenated x (WB layout: [dq_base, dq_joints, v]; SRB: [dq_base, v_base, p_l, p_r])
@@ -303,62 +287,6 @@ class Controller:
             return -self.robot.damping[6:] * v[6:]
         return self._last_tau.copy()
 
-    def _sole_kinematics(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World sole positions (2, 3) and velocities (2, 3) at (q, v) (m, m/s)."""
-        out = self._sole_world(dq=np.zeros(self.robot.nv), v=v, q0=q)
-        p = np.stack([np.asarray(out[f"sole_position_{s}"]).ravel() for s in SIDES])
-        vel = np.stack([np.asarray(out[f"foot_velocity_{s}"]).ravel() for s in SIDES])
-        return p, vel
-
-    def _contact_tick(self, t: float, q: np.ndarray, v: np.ndarray,
-                      reading: ContactReading) -> None:
-        """Measured contact -> the gait clock's time and the ground estimate the tick's
-        references follow (References.gait_time, References.ground); the events in
-        :attr:`_events`."""
-        kin: list[tuple[np.ndarray, np.ndarray]] = []
-
-        def cues() -> tuple[np.ndarray, np.ndarray]:
-            if not kin:
-                kin.append(self._sole_kinematics(q, v))
-            p, vel = kin[0]
-            above = np.array([p[i, 2] - self.terrain.raw_height(p[i, 0], p[i, 1])
-                              for i in range(2)])
-            return above, vel[:, 2]
-
-        measured = self.detector.update(reading.normal_force, cues)
-        tau = self.clock.advance(t, measured)
-        events = self.clock.last_event
-        for i in range(2):
-            if events[i] in (EVENT_EARLY, EVENT_LATE, EVENT_ON_TIME) and measured[i]:
-                if not kin:
-                    kin.append(self._sole_kinematics(q, v))
-                self.terrain.add(kin[0][0][i])
-                self._foothold[i] = kin[0][0][i]
-        refs, ter, ctl = self.references, self.terrain, self.cfg.controller
-        refs.gait_time = tau
-        g = refs.ground
-        for i in range(2):
-            g["support_z"][i] = ter.height(*self._foothold[i, :2])
-        g["liftoff_z"][...] = g["support_z"]
-        # each foot's next landing: ahead of its hip by the commanded motion until its
-        # touchdown and half a stance (where the SRB foot reference has it at touchdown)
-        R = quat_matrix(q[3:7])
-        yaw = float(matrix_yaw(R))
-        cy, sy = np.cos(yaw), np.sin(yaw)
-        vx, vy, _ = refs.sampler.target
-        st = refs.sampler.schedule.state(tau)
-        nominal = refs.constants.foot_nominal_xy
-        roll, pitch = ter.tilt(yaw)
-        for i in range(2):
-            ttd = float(st.time_to_touchdown[i])
-            ahead = (ttd + 0.5 * refs.constants.stance_time) if np.isfinite(ttd) else 0.0
-            bx, by = nominal[2 * i] + vx * ahead, nominal[2 * i + 1] + vy * ahead
-            x, y = q[0] + cy * bx - sy * by, q[1] + sy * bx + cy * by
-            drop = ctl.late_descent_speed * self.clock.descent if self.clock.waiting == i else 0.0
-            g["landing"][i] = (ter.height(x, y) - drop, roll, pitch)
-        g["ground_z"][0] = ter.height(q[0], q[1])
-        self._events = (measured, events.copy(), tau - t)
-
     # ------------------------------------------------------------------ interface
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Forget the previous plan, the failure and fallback counts, the integral action and
@@ -373,16 +301,7 @@ class Controller:
         self.solver.reset_duals()
         # the event-driven schedule and the ground estimate start from the clock and the
         # soles where they stand
-        self.clock.reset()
-        self.detector.reset()
-        self.terrain.reset()
-        self._foothold = self._sole_kinematics(np.asarray(q, float), np.asarray(v, float))[0]
-        for p in self._foothold:
-            self.terrain.add(p)
-        self.references.gait_time = None
-        for a in self.references.ground.values():
-            a[...] = 0.0
-        self._events: tuple[np.ndarray, np.ndarray, float] | None = None
+        self.events.reset(q, v)
 
     def set_command(self, vx: float, vy: float, wz: float) -> None:
         """Command the base velocity (vx, vy in m/s, base frame; wz in rad/s) from the next
@@ -417,9 +336,9 @@ class Controller:
             raise SolverError("controller: the measured state contains NaN or inf")
         t_meas = t
         self._integrate_velocity(q, v)
-        self._events = None
+        self.events.last = None
         if contact is not None and self.cfg.controller.contact_events:
-            self._contact_tick(t, q, v, contact)
+            self.events.tick(t, q, v, contact)
         if self._delay > 0.0 and self._plan is not None:
             t, q, v = self._predict(t, q, v, self._delay)
             if self.references.gait_time is not None:
@@ -505,22 +424,8 @@ class Controller:
             sqp_iter=int(res.sqp_iter) if res is not None else 0,
             cost=float(res.cost) if res is not None else math.nan, solve_s=t_end - t_start,
             timing=timing, fallback=fallback, predicted=predicted,
-            contact_plan=contact[0] > 0.5, stats={"qp_iter": qp_iter, **self._event_stats()},
+            contact_plan=contact[0] > 0.5, stats={"qp_iter": qp_iter, **self.events.stats()},
         )
-
-    def _event_stats(self) -> dict[str, np.ndarray]:
-        """The tick's contact events for the log: gait_shift (1,) gait time minus time (s);
-        contact_measured (2,) 1.0 / 0.0 (NaN without readings); contact_event (2,) the gait
-        clock's event codes (cfmpc.gait.clock.EVENT_*); touchdown_wait (1,) the wait for a late
-        touchdown so far (s); ground (3,) the estimated plane (a, b, c) of z = a + b x + c y."""
-        if self._events is None:
-            measured, events, shift = np.full(2, np.nan), np.zeros(2), 0.0
-        else:
-            measured, events = self._events[0].astype(float), self._events[1].astype(float)
-            shift = self._events[2]
-        return {"gait_shift": np.array([shift]), "contact_measured": measured,
-                "contact_event": events, "touchdown_wait": np.array([self.clock.descent]),
-                "ground": self.terrain.plane.copy()}
 
 
 def make_controller(robot: Robot, cfg: Config) -> Controller:
