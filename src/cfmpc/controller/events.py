@@ -17,7 +17,7 @@ from cfmpc.config import Config
 from cfmpc.controller.contact import ContactDetector
 from cfmpc.controller.references import References
 from cfmpc.controller.terrain import TerrainEstimate
-from cfmpc.gait.clock import EVENT_EARLY, EVENT_LATE, EVENT_ON_TIME, GaitClock
+from cfmpc.gait.clock import EVENT_EARLY, EVENT_LATE, EVENT_ON_TIME, EVENT_TIMEOUT, GaitClock
 from cfmpc.interfaces import ContactReading
 from cfmpc.kinematics import SymbolicKinematics
 from cfmpc.lie import matrix_yaw, quat_matrix
@@ -88,10 +88,22 @@ class ContactEvents:
             return above, vel[:, 2]
 
         measured = self.detector.update(reading.normal_force, cues)
+        w = self.clock.waiting
+        if w >= 0 and not measured[w]:
+            # a swing foot carries no planned force, so one that reaches the ground during
+            # the wait for its late touchdown presses on it hardly at all: it is down once its
+            # sole stays touchdown_height above its sinking landing reference
+            if not kin:
+                kin.append(self.sole_kinematics(q, v))
+            lag = kin[0][0][w, 2] - self.references.ground["landing"][w, 0]
+            if lag > self.cfg.controller.touchdown_height:
+                measured[w] = self.detector.contact[w] = True
         tau = self.clock.advance(t, measured)
         events = self.clock.last_event
         for i in range(2):
-            if events[i] in (EVENT_EARLY, EVENT_LATE, EVENT_ON_TIME) and measured[i]:
+            if events[i] == EVENT_TIMEOUT or (
+                    events[i] in (EVENT_EARLY, EVENT_LATE, EVENT_ON_TIME) and measured[i]):
+                # a timed-out wait leaves the foot as low as it reaches: the ground's there
                 if not kin:
                     kin.append(self.sole_kinematics(q, v))
                 self.terrain.add(kin[0][0][i])
