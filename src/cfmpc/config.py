@@ -162,7 +162,9 @@ class ControllerConfig(Section):
     (the clock's own touchdown follows within it; ours)."""
     touchdown_height: float = 0.01
     """Kinematic cue of a foot without a force reading: a sole less than this (m) above the
-    estimated ground is in contact, more than twice this above it has lifted off (ours)."""
+    estimated ground is in contact, more than twice this above it has lifted off; during the
+    wait for a late touchdown, a sole more than this above its sinking landing reference is
+    on the ground (ours)."""
     touchdown_speed: float = 0.2
     """Kinematic cue: a touchdown needs the sole's vertical velocity below this (m/s; a sole
     rising faster is not landing; ours)."""

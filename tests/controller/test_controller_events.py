@@ -74,3 +74,16 @@ def test_a_timed_out_wait_adds_the_foothold(events, heron):
     assert timeouts[0] == pytest.approx(1.2 + cfg.max_touchdown_delay, abs=0.011)
     assert len(events.terrain.points) > n
     assert events.foothold[0, 2] < -0.01  # the sole sank with the reference
+
+
+def test_a_tilted_sole_touches_the_ground_at_its_lowest_corner(events, heron):
+    """A sole pitched toe-down (a landing on a lower level) touches the ground at its toe:
+    the foothold is that corner, half a foot length ahead and below the sole's centre."""
+    q = heron.q_stand.copy()
+    a = 0.1
+    q[3:7] = [0.0, np.sin(a / 2), 0.0, np.cos(a / 2)]  # base pitch +0.1 rad: toes down
+    p, _ = events.sole_kinematics(q, np.zeros(heron.nv))
+    c = events.lowest_corner(q, 0, p[0])
+    half = 0.5 * heron.foot_size["left"][0]
+    assert c[2] == pytest.approx(p[0, 2] - half * np.sin(a), abs=2e-3)
+    assert c[0] > p[0, 0] + 0.9 * half * np.cos(a)

@@ -47,6 +47,8 @@ class ContactEvents:
             tilt_max=ctl.terrain_tilt_max, tilt_min=ctl.terrain_tilt_min,
             depth=ctl.support_depth_max, rest=ctl.touch_height)
         self._sole_world = kin.function(["sole_position", "foot_velocity"], name="sole_world")
+        self._sole_rot = kin.function(["sole_rotation"], name="sole_rot")
+        self._corners = [np.asarray(robot.sole_corners[s], float) for s in SIDES]
         self.foothold = np.zeros((2, 3))
         """Each foot's last foothold (world, m)."""
         self.last: tuple[np.ndarray, np.ndarray, float] | None = None
@@ -58,6 +60,14 @@ class ContactEvents:
         p = np.stack([np.asarray(out[f"sole_position_{s}"]).ravel() for s in SIDES])
         vel = np.stack([np.asarray(out[f"foot_velocity_{s}"]).ravel() for s in SIDES])
         return p, vel
+
+    def lowest_corner(self, q: np.ndarray, i: int, p: np.ndarray) -> np.ndarray:
+        """The world position (3,) of foot i's lowest sole corner at q, its sole at p (m):
+        where a tilted sole that rests on the ground touches it."""
+        out = self._sole_rot(dq=np.zeros(self.robot.nv), v=np.zeros(self.robot.nv), q0=q)
+        R = np.asarray(out[f"sole_rotation_{SIDES[i]}"]).reshape(3, 3)
+        pts = p + self._corners[i] @ R.T
+        return pts[int(np.argmin(pts[:, 2]))]
 
     def reset(self, q: np.ndarray, v: np.ndarray) -> None:
         """The periodic clock, both feet down, the ground through the soles where they stand;
@@ -106,7 +116,7 @@ class ContactEvents:
                 # a timed-out wait leaves the foot as low as it reaches: the ground's there
                 if not kin:
                     kin.append(self.sole_kinematics(q, v))
-                self.terrain.add(kin[0][0][i])
+                self.terrain.add(self.lowest_corner(q, i, kin[0][0][i]))
                 self.foothold[i] = kin[0][0][i]
         refs, ter, ctl = self.references, self.terrain, self.cfg.controller
         refs.gait_time = tau
