@@ -2,9 +2,10 @@
 
 A foothold is the world position of the sole's lowest corner (where a tilted sole resting on
 the ground touches it) at an accepted touchdown or a timed-out wait (the measured state's
-kinematics; :mod:`cfmpc.controller.events`). The ground is the plane ``z = a + b x + c y`` fitted by weighted least squares to
-the last ``footholds`` footholds (weight halving with each older one); with fewer than 3
-footholds, or footholds nearly on one line, only the height is fitted (b = c = 0). Each fit
+kinematics; :mod:`cfmpc.controller.events`). The ground is the plane ``z = a + b x + c y``
+fitted by weighted least squares to the last ``footholds`` footholds (weight halving with each
+older one); with fewer than 3 footholds, or footholds nearly on one line, only the height is
+fitted (b = c = 0). Each fit
 is blended into the estimate with weight ``filter`` (its slope, and its height at the newest
 foothold), and the slope is kept within ``tilt_max``; a sole's tilt on a slope below
 ``tilt_min`` is 0.
