@@ -77,13 +77,16 @@ def test_a_timed_out_wait_adds_the_foothold(events, heron):
 
 
 def test_a_tilted_sole_touches_the_ground_at_its_lowest_corner(events, heron):
-    """A sole pitched toe-down (a landing on a lower level) touches the ground at its toe:
-    the foothold is that corner, half a foot length ahead and below the sole's centre."""
+    """A sole pitched toe-down against the estimated ground (a landing on a lower level)
+    touches it at its toe: the foothold is that corner, half a foot length ahead and below the
+    sole's centre; a level sole on the flat floor's plane rests at its centre."""
     q = heron.q_stand.copy()
     a = 0.1
     q[3:7] = [0.0, np.sin(a / 2), 0.0, np.cos(a / 2)]  # base pitch +0.1 rad: toes down
     p, _ = events.sole_kinematics(q, np.zeros(heron.nv))
-    c = events.lowest_corner(q, 0, p[0])
+    events.reset(heron.q_stand, np.zeros(heron.nv))  # the flat floor's plane
+    np.testing.assert_array_equal(events.contact_point(heron.q_stand, 0, p[0]), p[0])
+    c = events.contact_point(q, 0, p[0])
     half = 0.5 * heron.foot_size["left"][0]
     assert c[2] == pytest.approx(p[0, 2] - half * np.sin(a), abs=2e-3)
     assert c[0] > p[0, 0] + 0.9 * half * np.cos(a)

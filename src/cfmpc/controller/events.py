@@ -61,11 +61,17 @@ class ContactEvents:
         vel = np.stack([np.asarray(out[f"foot_velocity_{s}"]).ravel() for s in SIDES])
         return p, vel
 
-    def lowest_corner(self, q: np.ndarray, i: int, p: np.ndarray) -> np.ndarray:
-        """The world position (3,) of foot i's lowest sole corner at q, its sole at p (m):
-        where a tilted sole that rests on the ground touches it."""
+    def contact_point(self, q: np.ndarray, i: int, p: np.ndarray) -> np.ndarray:
+        """Where foot i, its sole at p (world, m), rests on the ground at q: the sole's centre
+        p, or, for a sole tilted more than ``terrain_tilt_min`` against the estimated plane
+        (a toe-first landing on a lower level), its lowest corner (the centre is in the air)."""
         out = self._sole_rot(dq=np.zeros(self.robot.nv), v=np.zeros(self.robot.nv), q0=q)
         R = np.asarray(out[f"sole_rotation_{SIDES[i]}"]).reshape(3, 3)
+        b, c = self.terrain.plane[1:]
+        normal = np.array([-b, -c, 1.0]) / np.sqrt(1.0 + b * b + c * c)
+        tilt = float(np.arccos(min(1.0, float(R[:, 2] @ normal))))
+        if tilt <= self.cfg.controller.terrain_tilt_min:
+            return p
         pts = p + self._corners[i] @ R.T
         return pts[int(np.argmin(pts[:, 2]))]
 
@@ -116,7 +122,7 @@ class ContactEvents:
                 # a timed-out wait leaves the foot as low as it reaches: the ground's there
                 if not kin:
                     kin.append(self.sole_kinematics(q, v))
-                self.terrain.add(self.lowest_corner(q, i, kin[0][0][i]))
+                self.terrain.add(self.contact_point(q, i, kin[0][0][i]))
                 self.foothold[i] = kin[0][0][i]
         refs, ter, ctl = self.references, self.terrain, self.cfg.controller
         refs.gait_time = tau

@@ -1,7 +1,7 @@
 """The ground under and ahead of the robot, estimated from its footholds (ours).
 
-A foothold is the world position of the sole's lowest corner (where a tilted sole resting on
-the ground touches it) at an accepted touchdown or a timed-out wait (the measured state's
+A foothold is where a sole rests on the ground (its centre; the lowest corner of a sole tilted
+against the estimated plane) at an accepted touchdown or a timed-out wait (the measured state's
 kinematics; :mod:`cfmpc.controller.events`). The ground is the plane ``z = a + b x + c y``
 fitted by weighted least squares to the last ``footholds`` footholds (weight halving with each
 older one); with fewer than 3 footholds, or footholds nearly on one line, only the height is
