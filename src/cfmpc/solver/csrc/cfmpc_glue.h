@@ -166,6 +166,9 @@ typedef struct cfmpc_solver {
 void cfmpc_solver_destroy(cfmpc_solver *s);
 double *cfmpc_stage_params(cfmpc_solver *s, int i);
 void cfmpc_set_err(char *err, int len, const char *fmt, ...);
+/* cfmpc_functions.c: every stage's generated functions loaded and checked (0, or -1 with err). */
+int cfmpc_load_functions(cfmpc_solver *s, const int *stage_model, int n_models,
+                         const char **fun_names, char *err, int errlen);
 void *cfmpc_nlp_opts(cfmpc_solver *s);
 ocp_nlp_memory *cfmpc_nlp_mem(cfmpc_solver *s);
 
