@@ -113,8 +113,9 @@ class SolverOptions(Section):
         template sets the cost module's "scaling" to the time step of each stage i < N, 1 at
         the terminal stage); acados v0.2.2 then scales that stage's cost value, gradient,
         Gauss-Newton Hessian and slack penalties (z, Z) alike. "none": every stage's cost as
-        written (the weights act unscaled). The Levenberg-Marquardt term is scaled by the
-        time steps either way.
+        written (the weights act unscaled; the default: on the paper's setup "time_steps"
+        walks with twice the height error, docs/results/paper/README.md). The
+        Levenberg-Marquardt term is scaled by the time steps either way.
     one_sided_margin: acados v0.2.2 cannot take infinite bounds; the glue gives acados a
         finite stand-in for an infinite side, the other side -/+ one_sided_margin
         (+-one_sided_margin when both sides are open): a real, loose bound unless
