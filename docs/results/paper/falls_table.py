@@ -3,8 +3,8 @@
     python docs/results/paper/falls_table.py KEY CSV [CSV ...]
 
 KEY: the swept config key (horizon.alpha, horizon.dt_wb, solver.max_iter); each CSV a
-``cfmpc sweep`` results file of one condition (one run per point), its name the column's
-header. A cell: "fell T s" or "ok", then velocity RMSE (m/s) / height RMSE (mm).
+``cfmpc sweep`` results file of one condition (one run per point), its folder and name the
+column's header. A cell: "fell T s" or "ok", then velocity RMSE (m/s) / height RMSE (mm).
 """
 
 from __future__ import annotations
@@ -21,6 +21,11 @@ def _cell(r: dict[str, str]) -> str:
     return f"{state}, {vel:.3f} / {height:.1f}"
 
 
+def _name(f: Path) -> str:
+    """A column's header: the file's folder (the cost scaling) and name."""
+    return f"{f.parent.name}/{f.stem}" if f.parent.name else f.stem
+
+
 def main(argv: list[str]) -> int:
     key, files = argv[0], [Path(a) for a in argv[1:]]
     cols: list[dict[float, str]] = []
@@ -29,7 +34,7 @@ def main(argv: list[str]) -> int:
             cols.append({json.loads(r["params"])[key]: _cell(r) for r in csv.DictReader(fh)
                          if r["status"] in ("ok", "fell")})
     values = sorted(set().union(*cols))
-    print("| " + key + " | " + " | ".join(f.stem for f in files) + " |")
+    print("| " + key + " | " + " | ".join(_name(f) for f in files) + " |")
     print("| --- " * (len(files) + 1) + "|")
     for v in values:
         print(f"| {v:g} | " + " | ".join(c.get(v, "-") for c in cols) + " |")
